@@ -1,0 +1,32 @@
+"""rlc — robust learning control for robot manipulators and a class of nonlinear systems.
+
+Implements Xu, Viswanathan & Qu, "Robust learning control for robotic manipulators with an extension to a
+class of non-linear systems", Int. J. Control 73(10), 2000: the inverse-dynamics partition (eqs. 7–10), the
+learning law (eqs. 12, 20), the robust law (eqs. 17, 21, 34) and the three run modes (Theorems 1–3).
+"""
+
+from rlc.control.rlc import RLCController, RLCGains
+from rlc.diagnostics import Truth, two_link_truth
+from rlc.partitions.two_link import TwoLinkPartition
+from rlc.plants.two_link import TwoLinkArm, TwoLinkParameters
+from rlc.sim.runner import SimulationOptions, simulate
+from rlc.surface import SlidingSurface
+from rlc.trajectory import FourierTrajectory, SineCubedTrajectory, classify
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "FourierTrajectory",
+    "RLCController",
+    "RLCGains",
+    "SimulationOptions",
+    "SineCubedTrajectory",
+    "SlidingSurface",
+    "Truth",
+    "TwoLinkArm",
+    "TwoLinkParameters",
+    "TwoLinkPartition",
+    "classify",
+    "simulate",
+    "two_link_truth",
+]

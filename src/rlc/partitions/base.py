@@ -1,0 +1,67 @@
+"""The partition interface: what the designer knows.
+
+A partition provides, for the controller, the known matrix ``A(x̄, t)`` of eq. (7)/(24), the bound ``l_g`` on
+the unstructured part ``g`` (eqs. 10, 26) and the bound ``ρ_BB`` on ``‖Ṁ‖`` (or ``‖B⁻¹ḂB⁻¹‖``, eq. 28). The
+controller is built from a partition alone, so the same controller runs on any plant.
+
+Compiled kernels (all take the vector ``kernel_params()``):
+
+* ``kernel_regressor(t, x, params, A)`` writes ``A(x̄, t)``, shape (n, p), into ``A``;
+* ``kernel_bounds(t, x, x_desired, params) -> (l_g, rho_bb)``.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+
+import numpy as np
+
+from rlc.surface import SlidingSurface
+
+
+class Partition(abc.ABC):
+    """Known structure of a plant's inverse dynamics.
+
+    Attributes
+    ----------
+    name : str
+        Short family name; names the compiled kernel.
+    surface : SlidingSurface
+        The surface σ whose coefficients enter ``A`` through ``π``.
+    n_channels : int
+        Inputs n.
+    n_learned : int
+        Length p of the learned vector γ.
+    """
+
+    name: str
+    surface: SlidingSurface
+    n_channels: int
+    n_learned: int
+    kernel_regressor: Callable[..., None]
+    kernel_bounds: Callable[..., tuple[float, float]]
+
+    @property
+    def order(self) -> int:
+        """System order m."""
+        return self.surface.order
+
+    @abc.abstractmethod
+    def kernel_params(self) -> np.ndarray:
+        """Parameter vector of the compiled kernels, shape (P,)."""
+
+    def regressor(self, t: float, x: np.ndarray) -> np.ndarray:
+        """``A(x̄, t)``, shape (n_channels, n_learned)."""
+        out = np.zeros((self.n_channels, self.n_learned))
+        self.kernel_regressor(float(t), np.ascontiguousarray(x, dtype=float), self.kernel_params(), out)
+        return out
+
+    def bounds(self, t: float, x: np.ndarray, x_desired: np.ndarray) -> tuple[float, float]:
+        """``(l_g, ρ_BB)`` at one state."""
+        return self.kernel_bounds(
+            float(t),
+            np.ascontiguousarray(x, dtype=float),
+            np.ascontiguousarray(x_desired, dtype=float),
+            self.kernel_params(),
+        )

@@ -1,0 +1,122 @@
+"""The compiled sampled-data loop over one period (trial).
+
+At each sample ``t_k = t0 + k T_s`` the controller measures ``x(t_k)``, computes σ (eq. 5/23), ``A``, the
+bounds and ``u_k`` with :func:`rlc.control.rlc.rlc_step`; ``u_k`` is held (zero-order hold) while a fixed-step
+RK4 with ``substeps`` steps integrates the plant to ``t_{k+1}``. At ``t_N = t0 + T_f`` the final state and σ
+are recorded and the period is closed with :func:`rlc.control.rlc.rlc_finish`.
+
+The loop body is written once (:func:`_period_loop`) and specialised per (plant, partition) family: the
+family's compiled functions become globals of a copy of the loop with its own name, so Numba caches each
+specialisation on disk (``cache=True``) and inlines the plant and partition kernels.
+
+Return status: 0 completed; 1 the state became non-finite or left ``|x_j| ≤ state_limit``; 2 the input became
+non-finite or left ``|u_j| ≤ input_limit``. The second return value is the sample index at which it happened.
+"""
+
+from __future__ import annotations
+
+import types
+from collections.abc import Callable
+
+import numba as nb
+import numpy as np
+
+from rlc.control.rlc import rlc_finish, rlc_step
+
+STATUS_OK, STATUS_STATE, STATUS_INPUT = 0, 1, 2
+
+
+def _period_loop(
+    x0, t0, sample_period, substeps, plant_params, partition_params, coefficients, x_desired, memory, gains,
+    state_limit, input_limit, x_log, u_log, sigma_log,
+):  # pragma: no cover - compiled
+    """One period of the ZOH/RK4 loop. Shapes: x0 (nx,), x_desired (N+1, nx), memory (N, p),
+    x_log (N+1, nx), u_log (N, n), sigma_log (N+1, n)."""
+    n_samples = memory.shape[0]
+    nx = x0.shape[0]
+    n = u_log.shape[1]
+    order = nx // n
+    p = memory.shape[1]
+    a = np.zeros((n, p))
+    a_prev = np.zeros((n, p))
+    u = np.zeros(n)
+    sigma = np.zeros(n)
+    x = x0.copy()
+    k1 = np.zeros(nx)
+    k2 = np.zeros(nx)
+    k3 = np.zeros(nx)
+    k4 = np.zeros(nx)
+    stage = np.zeros(nx)
+    h = sample_period / substeps
+    has_prev = False
+    for k in range(n_samples + 1):
+        t = t0 + k * sample_period
+        for i in range(nx):
+            x_log[k, i] = x[i]
+        for i in range(n):
+            s = 0.0
+            for j in range(order):
+                s += coefficients[j] * (x_desired[k, j * n + i] - x[j * n + i])
+            sigma[i] = s
+            sigma_log[k, i] = s
+        if k == n_samples:
+            break
+        regressor(t, x, partition_params, a)
+        l_g, rho_bb = bounds(t, x, x_desired[k], partition_params)
+        rlc_step(k, sigma, a, a_prev, has_prev, memory, l_g, rho_bb, gains, u)
+        has_prev = True
+        for i in range(n):
+            if not (abs(u[i]) <= input_limit):
+                return STATUS_INPUT, k
+            u_log[k, i] = u[i]
+        for sub in range(substeps):
+            ts = t + sub * h
+            dynamics(ts, x, u, plant_params, k1)
+            for i in range(nx):
+                stage[i] = x[i] + 0.5 * h * k1[i]
+            dynamics(ts + 0.5 * h, stage, u, plant_params, k2)
+            for i in range(nx):
+                stage[i] = x[i] + 0.5 * h * k2[i]
+            dynamics(ts + 0.5 * h, stage, u, plant_params, k3)
+            for i in range(nx):
+                stage[i] = x[i] + h * k3[i]
+            dynamics(ts + h, stage, u, plant_params, k4)
+            for i in range(nx):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        for i in range(nx):
+            if not (abs(x[i]) <= state_limit):
+                x_log[k + 1, i] = x[i]
+                return STATUS_STATE, k + 1
+    rlc_finish(n_samples, sigma, a_prev, has_prev, memory, gains)
+    return STATUS_OK, n_samples
+
+
+_SPECIALISED: dict[tuple[str, str], Callable[..., tuple[int, int]]] = {}
+
+
+def period_loop(plant, partition) -> Callable[..., tuple[int, int]]:
+    """The compiled period loop for a plant family and a partition family (built once, cached on disk).
+
+    Parameters
+    ----------
+    plant : rlc.plants.Plant
+    partition : rlc.partitions.Partition
+
+    Returns
+    -------
+    callable
+        ``loop(x0, t0, sample_period, substeps, plant_params, partition_params, coefficients, x_desired,
+        memory, gains, state_limit, input_limit, x_log, u_log, sigma_log) -> (status, sample)``.
+    """
+    key = (plant.name, partition.name)
+    if key not in _SPECIALISED:
+        name = f"period_loop__{plant.name}__{partition.name}"
+        code = _period_loop.__code__.replace(co_name=name, co_qualname=name)
+        namespace = dict(_period_loop.__globals__)
+        namespace.update(
+            dynamics=plant.kernel_dynamics,
+            regressor=partition.kernel_regressor,
+            bounds=partition.kernel_bounds,
+        )
+        _SPECIALISED[key] = nb.njit(cache=True)(types.FunctionType(code, namespace, name))
+    return _SPECIALISED[key]

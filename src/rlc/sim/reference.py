@@ -1,0 +1,62 @@
+"""Plain-Python reference loop with the compiled loop's semantics (ZOH, RK4 sub-steps, memory update).
+
+It integrates the plant's NumPy ``dynamics`` and drives :class:`rlc.control.rlc.RLCController` one sample at a
+time — the same path an external engine or a robot driver uses — so comparing it with the compiled loop
+checks the loop itself (indexing, hold, integration, period closing), not just the law.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rlc.control.rlc import RLCController
+from rlc.plants.base import Plant
+from rlc.sim.loop import STATUS_INPUT, STATUS_OK, STATUS_STATE
+
+
+def rk4_step(plant: Plant, t: float, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+    """One classical RK4 step of ``ẋ = f(t, x, u)`` with ``u`` held, step ``h`` in s."""
+    k1 = plant.dynamics(t, x, u)
+    k2 = plant.dynamics(t + 0.5 * h, x + 0.5 * h * k1, u)
+    k3 = plant.dynamics(t + 0.5 * h, x + 0.5 * h * k2, u)
+    k4 = plant.dynamics(t + h, x + h * k3, u)
+    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def reference_period(
+    plant: Plant,
+    controller: RLCController,
+    *,
+    x0: np.ndarray,
+    t0: float,
+    sample_period: float,
+    substeps: int,
+    x_desired: np.ndarray,
+    state_limit: float,
+    input_limit: float,
+    x_log: np.ndarray,
+    u_log: np.ndarray,
+    sigma_log: np.ndarray,
+) -> tuple[int, int]:
+    """One period, same arguments and outputs as the compiled loop (see :mod:`rlc.sim.loop`)."""
+    n_samples = controller.n_samples
+    h = sample_period / substeps
+    x = np.array(x0, dtype=float)
+    controller.begin_period()
+    for k in range(n_samples):
+        t = t0 + k * sample_period
+        x_log[k] = x
+        sigma_log[k] = controller.sigma(x, x_desired[k])
+        u = controller.step(t, x, x_desired[k])
+        if not np.all(np.abs(u) <= input_limit):
+            return STATUS_INPUT, k
+        u_log[k] = u
+        for sub in range(substeps):
+            x = rk4_step(plant, t + sub * h, x, u, h)
+        if not np.all(np.abs(x) <= state_limit):
+            x_log[k + 1] = x
+            return STATUS_STATE, k + 1
+    x_log[n_samples] = x
+    sigma_log[n_samples] = controller.sigma(x, x_desired[n_samples])
+    controller.end_period(x, x_desired[n_samples])
+    return STATUS_OK, n_samples
