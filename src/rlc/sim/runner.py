@@ -13,7 +13,6 @@ to the plant state at a period boundary:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -28,7 +27,7 @@ from rlc.sim.loop import STATUS_INPUT, STATUS_OK, period_loop
 from rlc.sim.reference import reference_period
 from rlc.sim.results import RunResult, Trial
 from rlc.trajectory import MODE_CATEGORY, Trajectory, check_channels, require_category
-from rlc.validation import finite_array, positive_scalar
+from rlc.validation import finite_array, finite_scalar, positive_scalar
 
 ENGINES = ("compiled", "reference")
 
@@ -55,7 +54,11 @@ class SimulationOptions:
     input_limit: float = 1e6
 
     def __post_init__(self) -> None:
-        for name in ("sample_period", "state_limit", "input_limit"):
+        period = finite_scalar("sample_period", self.sample_period)
+        if period <= 0.0:
+            raise SamplingError(f"sample_period must be > 0 s, got {period:g}")
+        object.__setattr__(self, "sample_period", period)
+        for name in ("state_limit", "input_limit"):
             object.__setattr__(self, name, positive_scalar(name, getattr(self, name)))
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:
             raise SamplingError(f"substeps must be an integer >= 1, got {self.substeps!r}")
@@ -244,6 +247,4 @@ def simulate(
     result.metrics = {key: np.array(value) for key, value in rows.items()}
     result.memory = controller.memory.copy()
     result.final_state = state
-    if not math.isfinite(float(np.max(result.max_abs_e))):
-        raise InvalidParameterError("non-finite tracking error in a completed run")  # guarded by the loop limits
     return result

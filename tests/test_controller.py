@@ -1,0 +1,93 @@
+"""The RLC law (eqs. 11, 12, 17, 34) against a direct NumPy transcription."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rlc import RLCController, RLCGains, TwoLinkPartition
+from rlc.control.rlc import rlc_finish, rlc_step
+from rlc.errors import InvalidParameterError, NonFiniteError, ShapeError
+
+
+def _switch(sigma, name, delta):
+    if name == "sgn":
+        return np.sign(sigma)
+    if name == "sat":
+        return np.clip(sigma / delta, -1.0, 1.0)
+    return np.tanh(sigma / delta)
+
+
+@pytest.mark.parametrize("switching", ["sgn", "sat", "tanh"])
+def test_control_equals_eq_17(rng, switching):
+    gains = RLCGains(beta_ff=7.0, beta_fb=3.0, switching=switching, boundary_layer=0.2, learning_law="literal")
+    for _ in range(20):
+        a = rng.normal(size=(2, 15))
+        sigma = rng.normal(scale=0.3, size=2)
+        memory = rng.normal(size=(5, 15))
+        l_g, rho = 0.4, 1.7
+        u = np.zeros(2)
+        before = memory.copy()
+        rlc_step(3, sigma, a, np.zeros((2, 15)), False, memory, l_g, rho, gains.kernel_params(), u)
+        w = 0.5 * 7.0 * a @ a.T @ sigma + (0.5 * rho + 3.0) * sigma + l_g * _switch(sigma, switching, 0.2)
+        np.testing.assert_allclose(u, a @ before[3] + w, rtol=1e-13)
+        # eq. (12): only the row of this sample changes, by β_ff Aᵀσ
+        np.testing.assert_allclose(memory[3], before[3] + 7.0 * a.T @ sigma, rtol=1e-13, atol=1e-14)
+        np.testing.assert_array_equal(np.delete(memory, 3, axis=0), np.delete(before, 3, axis=0))
+
+
+def test_shifted_law_learns_row_k_from_sigma_k_plus_1(rng):
+    gains = RLCGains(beta_ff=2.0, learning_law="shifted").kernel_params()
+    memory = np.zeros((3, 15))
+    a0, a1, a2 = (rng.normal(size=(2, 15)) for _ in range(3))
+    s0, s1, s2, s_end = (rng.normal(size=2) for _ in range(4))
+    a_prev = np.zeros((2, 15))
+    u = np.zeros(2)
+    rlc_step(0, s0, a0, a_prev, False, memory, 0.1, 0.0, gains, u)
+    np.testing.assert_array_equal(memory, 0.0)  # nothing learned before σ[1] is seen
+    rlc_step(1, s1, a1, a_prev, True, memory, 0.1, 0.0, gains, u)
+    rlc_step(2, s2, a2, a_prev, True, memory, 0.1, 0.0, gains, u)
+    rlc_finish(3, s_end, a_prev, True, memory, gains)
+    np.testing.assert_allclose(memory, 2.0 * np.stack([a0.T @ s1, a1.T @ s2, a2.T @ s_end]), rtol=1e-13)
+
+
+def test_no_learning_law_leaves_memory_alone(rng):
+    gains = RLCGains(learning_law="none").kernel_params()
+    memory = rng.normal(size=(2, 15))
+    before = memory.copy()
+    rlc_step(0, rng.normal(size=2), rng.normal(size=(2, 15)), np.zeros((2, 15)), False, memory, 0.1, 0.0, gains, np.zeros(2))
+    rlc_finish(2, rng.normal(size=2), rng.normal(size=(2, 15)), True, memory, gains)
+    np.testing.assert_array_equal(memory, before)
+
+
+def test_online_controller_one_sample_at_a_time(rng):
+    partition = TwoLinkPartition.paper()
+    controller = RLCController(partition, RLCGains(learning_law="literal"), n_samples=2)
+    x = np.array([-1.5, 0.1, 0.2, -0.3])
+    xd = np.array([-1.4, 0.0, 0.0, 0.0])
+    u = controller.step(0.0, x, xd)
+    sigma = 2.0 * (xd[:2] - x[:2]) + (xd[2:] - x[2:])
+    a = partition.regressor(0.0, x)
+    rho = 1.2 * abs(x[3])
+    expected = 0.5 * 10 * a @ a.T @ sigma + (0.5 * rho + 10) * sigma + partition.l_g * np.clip(sigma / 0.1, -1, 1)
+    np.testing.assert_allclose(u, expected, rtol=1e-13)
+    controller.step(0.001, x, xd)
+    with pytest.raises(InvalidParameterError, match="end_period"):
+        controller.step(0.002, x, xd)
+    controller.end_period(x, xd)
+    controller.step(0.0, x, xd)
+
+
+def test_gains_and_memory_are_validated():
+    with pytest.raises(NonFiniteError, match="beta_ff"):
+        RLCGains(beta_ff=float("nan"))
+    with pytest.raises(InvalidParameterError, match="beta_fb"):
+        RLCGains(beta_fb=-1.0)
+    with pytest.raises(InvalidParameterError, match="boundary_layer"):
+        RLCGains(boundary_layer=0.0)
+    with pytest.raises(InvalidParameterError, match="learning_law"):
+        RLCGains(learning_law="forgetful")
+    with pytest.raises(InvalidParameterError, match="switching"):
+        RLCGains(switching="sign")
+    with pytest.raises(ShapeError, match="memory"):
+        RLCController(TwoLinkPartition.paper(), RLCGains(), n_samples=10, memory=np.zeros((10, 14)))
