@@ -39,9 +39,12 @@ class Plant(abc.ABC):
         return self.order * self.n_channels
 
     @abc.abstractmethod
-    def kernel_params(self) -> np.ndarray:
-        """Parameter vector passed to ``kernel_dynamics``, shape (P,)."""
+    def kernel_params(self, iteration: int = 0) -> np.ndarray:
+        """Parameter vector passed to ``kernel_dynamics`` during iteration ``iteration``, shape (P,).
+
+        Non-repeatable effects (a disturbance drawn afresh each iteration) enter through ``iteration``.
+        """
 
     @abc.abstractmethod
-    def dynamics(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def dynamics(self, t: float, x: np.ndarray, u: np.ndarray, iteration: int = 0) -> np.ndarray:
         """``ẋ`` in NumPy, shape (state_dim,), from ``x`` (state_dim,) and ``u`` (n_channels,)."""

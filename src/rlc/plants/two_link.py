@@ -11,6 +11,10 @@ Dynamics (eq. 1 specialised): ``M(q) q̈ + C(q, q̇) q̇ + G(q) + F(q̇) = u`` w
 
 ``b1 = m1 lc1² + I1 + m2 (l1² + lc2²) + I2``, ``b2 = 2 m2 l1 lc2``, ``b3 = m2 lc2² + I2``, ``b4 = m2 l1 lc2``,
 ``b5 = (m1 lc1 + m2 l1) g``, ``b6 = m2 lc2 g``. Angles in rad, torques in N·m, masses in kg, lengths in m.
+
+An optional external torque ``τ_j(t) = a_j sin(2π f t + φ_{i,j})`` acts on the joints
+(``M q̈ + C q̇ + G + F = u + τ``): with ``repeatable=False`` the phases are drawn afresh for every iteration i
+from the seed, a bounded non-repeatable disturbance (``|τ_j| ≤ a_j``) that learning cannot remove.
 """
 
 from __future__ import annotations
@@ -30,6 +34,44 @@ FRICTION_MODELS = ("paper", "stribeck")
 
 # Layout of the kernel parameter vector.
 _B1, _B2, _B3, _B4, _B5, _B6, _FC, _FS, _FV, _THETA_S, _DELTA_S, _SIGNED = range(12)
+_TAU_A1, _TAU_A2, _TAU_OMEGA, _TAU_PHI1, _TAU_PHI2 = range(12, 17)
+
+
+@dataclass(frozen=True)
+class TorqueDisturbance:
+    """External joint torque ``τ_j(t) = amplitude_j sin(2π frequency t + φ_j)``.
+
+    Attributes
+    ----------
+    amplitude : tuple of float
+        ``a_j`` per joint, N·m (the bound ``|τ_j| ≤ a_j``).
+    frequency : float
+        Hz.
+    repeatable : bool
+        If True, the same phases every iteration (learnable); if False, fresh phases each iteration.
+    seed : int
+        Seed of the phases: iteration i uses ``default_rng([seed, i])``, so a resumed run draws the same.
+    """
+
+    amplitude: tuple[float, ...] = (0.0, 0.0)
+    frequency: float = 1.0
+    repeatable: bool = False
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        amplitude = tuple(nonnegative_scalar("disturbance amplitude", a) for a in self.amplitude)
+        object.__setattr__(self, "amplitude", amplitude)
+        object.__setattr__(self, "frequency", nonnegative_scalar("disturbance frequency", self.frequency))
+
+    def phases(self, iteration: int, n_joints: int) -> np.ndarray:
+        """Phases ``φ_j`` of iteration ``iteration``, rad, shape (n_joints,)."""
+        rng = np.random.default_rng([self.seed, 0 if self.repeatable else iteration])
+        return rng.uniform(0.0, 2.0 * np.pi, size=n_joints)
+
+    def torque(self, t: float, iteration: int) -> np.ndarray:
+        """``τ(t)`` of iteration ``iteration``, N·m, shape (n_joints,)."""
+        amplitude = np.asarray(self.amplitude)
+        return amplitude * np.sin(2.0 * np.pi * self.frequency * t + self.phases(iteration, amplitude.size))
 
 
 @dataclass(frozen=True)
@@ -125,8 +167,11 @@ def two_link_dynamics(t, x, u, params, dx):  # pragma: no cover - compiled
     m22 = params[_B3]
     h = params[_B4] * s2
     c12 = math.cos(q1 + q2)
-    rhs1 = u[0] + h * (2.0 * w1 * w2 + w2 * w2) - params[_B5] * math.cos(q1) - params[_B6] * c12
-    rhs2 = u[1] - h * w1 * w1 - params[_B6] * c12
+    omega_t = params[_TAU_OMEGA] * t
+    tau1 = params[_TAU_A1] * math.sin(omega_t + params[_TAU_PHI1])
+    tau2 = params[_TAU_A2] * math.sin(omega_t + params[_TAU_PHI2])
+    rhs1 = u[0] + tau1 + h * (2.0 * w1 * w2 + w2 * w2) - params[_B5] * math.cos(q1) - params[_B6] * c12
+    rhs2 = u[1] + tau2 - h * w1 * w1 - params[_B6] * c12
     spread = params[_FS] - params[_FC]
     inv_theta = 1.0 / params[_THETA_S]
     f1 = params[_FC] + spread * math.exp(-(abs(w1 * inv_theta) ** params[_DELTA_S]))
@@ -150,6 +195,8 @@ class TwoLinkArm(Plant):
     ----------
     parameters : TwoLinkParameters, optional
         Physical parameters; the paper's by default.
+    disturbance : TorqueDisturbance, optional
+        External torque acting on the joints; none by default.
     """
 
     name = "two_link"
@@ -157,13 +204,23 @@ class TwoLinkArm(Plant):
     n_channels = 2
     kernel_dynamics = staticmethod(two_link_dynamics)
 
-    def __init__(self, parameters: TwoLinkParameters | None = None) -> None:
+    def __init__(self, parameters: TwoLinkParameters | None = None, *, disturbance: TorqueDisturbance | None = None) -> None:
         self.parameters = parameters if parameters is not None else TwoLinkParameters()
+        self.disturbance = disturbance if disturbance is not None else TorqueDisturbance()
+        if len(self.disturbance.amplitude) != 2:
+            raise InvalidParameterError(f"disturbance amplitude needs 2 entries, got {len(self.disturbance.amplitude)}")
 
-    def kernel_params(self) -> np.ndarray:
-        p = self.parameters
+    def kernel_params(self, iteration: int = 0) -> np.ndarray:
+        p, tau = self.parameters, self.disturbance
         signed = float(FRICTION_MODELS.index(p.friction))
-        return np.concatenate([p.lumped(), [p.f_c, p.f_s, p.f_v, p.theta_s, p.delta_s, signed]])
+        phases = tau.phases(iteration, 2)
+        return np.concatenate(
+            [
+                p.lumped(),
+                [p.f_c, p.f_s, p.f_v, p.theta_s, p.delta_s, signed],
+                [*tau.amplitude, 2.0 * np.pi * tau.frequency, *phases],
+            ]
+        )
 
     # --- model terms (NumPy), the physics the tests check -------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -211,7 +268,8 @@ class TwoLinkArm(Plant):
         """``u = M q̈ + C q̇ + G + F``, shape (2,)."""
         return self.mass_matrix(q) @ qddot + self.bias_torque(q, qdot)
 
-    def dynamics(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def dynamics(self, t: float, x: np.ndarray, u: np.ndarray, iteration: int = 0) -> np.ndarray:
         q, qdot = x[:2], x[2:]
-        qddot = np.linalg.solve(self.mass_matrix(q), np.asarray(u, dtype=float) - self.bias_torque(q, qdot))
+        torque = np.asarray(u, dtype=float) + self.disturbance.torque(t, iteration)
+        qddot = np.linalg.solve(self.mass_matrix(q), torque - self.bias_torque(q, qdot))
         return np.concatenate([qdot, qddot])

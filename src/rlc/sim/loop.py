@@ -7,7 +7,9 @@ are recorded and the period is closed with :func:`rlc.control.rlc.rlc_finish`.
 
 The loop body is written once (:func:`_period_loop`) and specialised per (plant, partition) family: the
 family's compiled functions become globals of a copy of the loop with its own name, so Numba caches each
-specialisation on disk (``cache=True``) and inlines the plant and partition kernels.
+specialisation on disk (``cache=True``) and inlines the plant and partition kernels. Numba checks only the
+loop's own source file to invalidate its cache, so the name also carries a hash of every source file that is
+compiled into it (plant, partition, law): editing any of them compiles afresh instead of loading stale code.
 
 Return status: 0 completed; 1 the state became non-finite or left ``|x_j| ≤ state_limit``; 2 the input became
 non-finite or left ``|u_j| ≤ input_limit``. The second return value is the sample index at which it happened.
@@ -15,6 +17,9 @@ non-finite or left ``|u_j| ≤ input_limit``. The second return value is the sam
 
 from __future__ import annotations
 
+import hashlib
+import inspect
+import sys
 import types
 from collections.abc import Callable
 
@@ -94,6 +99,25 @@ def _period_loop(
 _SPECIALISED: dict[tuple[str, str], Callable[..., tuple[int, int]]] = {}
 
 
+def _source_fingerprint(kernels: tuple[Callable[..., object], ...]) -> str:
+    """Short hash of the source files that define the loop and the given compiled functions (and what they
+    import from rlc), used to key the on-disk cache of a specialisation."""
+    files = {inspect.getsourcefile(_period_loop)}
+    for kernel in kernels:
+        module = sys.modules[getattr(kernel, "py_func", kernel).__module__]
+        files.add(inspect.getsourcefile(module))
+        files.update(
+            inspect.getsourcefile(value.py_func)
+            for value in vars(module).values()
+            if getattr(value, "py_func", None) is not None
+        )
+    digest = hashlib.sha256()
+    for path in sorted(str(f) for f in files if f):
+        with open(path, "rb") as stream:
+            digest.update(stream.read())
+    return digest.hexdigest()[:12]
+
+
 def period_loop(plant, partition) -> Callable[..., tuple[int, int]]:
     """The compiled period loop for a plant family and a partition family (built once, cached on disk).
 
@@ -110,7 +134,8 @@ def period_loop(plant, partition) -> Callable[..., tuple[int, int]]:
     """
     key = (plant.name, partition.name)
     if key not in _SPECIALISED:
-        name = f"period_loop__{plant.name}__{partition.name}"
+        kernels = (plant.kernel_dynamics, partition.kernel_regressor, partition.kernel_bounds, rlc_step)
+        name = f"period_loop__{plant.name}__{partition.name}__{_source_fingerprint(kernels)}"
         code = _period_loop.__code__.replace(co_name=name, co_qualname=name)
         namespace = dict(_period_loop.__globals__)
         namespace.update(

@@ -14,12 +14,12 @@ from rlc.plants.base import Plant
 from rlc.sim.loop import STATUS_INPUT, STATUS_OK, STATUS_STATE
 
 
-def rk4_step(plant: Plant, t: float, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+def rk4_step(plant: Plant, t: float, x: np.ndarray, u: np.ndarray, h: float, iteration: int = 0) -> np.ndarray:
     """One classical RK4 step of ``ẋ = f(t, x, u)`` with ``u`` held, step ``h`` in s."""
-    k1 = plant.dynamics(t, x, u)
-    k2 = plant.dynamics(t + 0.5 * h, x + 0.5 * h * k1, u)
-    k3 = plant.dynamics(t + 0.5 * h, x + 0.5 * h * k2, u)
-    k4 = plant.dynamics(t + h, x + h * k3, u)
+    k1 = plant.dynamics(t, x, u, iteration)
+    k2 = plant.dynamics(t + 0.5 * h, x + 0.5 * h * k1, u, iteration)
+    k3 = plant.dynamics(t + 0.5 * h, x + 0.5 * h * k2, u, iteration)
+    k4 = plant.dynamics(t + h, x + h * k3, u, iteration)
     return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
@@ -29,6 +29,7 @@ def reference_period(
     *,
     x0: np.ndarray,
     t0: float,
+    iteration: int,
     sample_period: float,
     substeps: int,
     x_desired: np.ndarray,
@@ -52,7 +53,7 @@ def reference_period(
             return STATUS_INPUT, k
         u_log[k] = u
         for sub in range(substeps):
-            x = rk4_step(plant, t + sub * h, x, u, h)
+            x = rk4_step(plant, t + sub * h, x, u, h, iteration)
         if not np.all(np.abs(x) <= state_limit):
             x_log[k + 1] = x
             return STATUS_STATE, k + 1

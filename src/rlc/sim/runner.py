@@ -20,7 +20,7 @@ import numpy as np
 
 from rlc.control.rlc import RLCController, RLCGains
 from rlc.diagnostics import Truth
-from rlc.errors import DivergenceError, InvalidParameterError, SamplingError, ShapeError
+from rlc.errors import DivergenceError, InvalidParameterError, RLCError, SamplingError, ShapeError
 from rlc.partitions.base import Partition
 from rlc.plants.base import Plant
 from rlc.sim.loop import STATUS_INPUT, STATUS_OK, period_loop
@@ -30,6 +30,14 @@ from rlc.trajectory import MODE_CATEGORY, Trajectory, check_channels, require_ca
 from rlc.validation import finite_array, finite_scalar, positive_scalar
 
 ENGINES = ("compiled", "reference")
+
+
+class RunInterrupted(RLCError, KeyboardInterrupt):
+    """A run stopped by Ctrl-C; ``result`` holds the iterations completed before it."""
+
+    def __init__(self, message: str, *, result: RunResult) -> None:
+        super().__init__(message)
+        self.result = result
 
 
 @dataclass(frozen=True)
@@ -75,14 +83,23 @@ class SimulationOptions:
         return n
 
 
-def _initial_errors(value: np.ndarray | None, iterations: int, nx: int) -> np.ndarray:
+InitialError = np.ndarray | Callable[[int], np.ndarray] | None
+"""An initial-state error: one array (m n,) for every trial, an array (iterations, m n), or a function of the
+iteration index returning (m n,)."""
+
+
+def _initial_error_source(value: InitialError, start: int, iterations: int, nx: int) -> Callable[[int], np.ndarray]:
+    """Normalise an :data:`InitialError` to a function of the absolute iteration index."""
     if value is None:
-        return np.zeros((iterations, nx))
+        zero = np.zeros(nx)
+        return lambda i: zero
+    if callable(value):
+        return lambda i: finite_array(f"initial_state_error of iteration {i}", value(i), shape=(nx,))
     errors = finite_array("initial_state_error", value)
     if errors.shape == (nx,):
-        return np.broadcast_to(errors, (iterations, nx))
+        return lambda i: errors
     if errors.shape == (iterations, nx):
-        return errors
+        return lambda i: errors[i - start]
     raise ShapeError(f"initial_state_error must have shape ({nx},) or ({iterations}, {nx}), got {errors.shape}")
 
 
@@ -103,8 +120,10 @@ def simulate(
     mode: str,
     iterations: int,
     options: SimulationOptions | None = None,
-    initial_state_error: np.ndarray | None = None,
+    initial_state_error: InitialError = None,
     memory: np.ndarray | None = None,
+    initial_state: np.ndarray | None = None,
+    start_iteration: int = 0,
     truth: Truth | None = None,
     engine: str = "compiled",
     keep_every: int = 1,
@@ -123,12 +142,19 @@ def simulate(
     gains : RLCGains
     mode : {"reset", "align", "repetitive"}
     iterations : int
-        Number of trials (periods), >= 1.
+        Number of trials (periods) to run, >= 1.
     options : SimulationOptions, optional
-    initial_state_error : ndarray, shape (m n,) or (iterations, m n), optional
-        Added to ``x̄_d(0)`` at the start of every trial in reset mode, and of the first trial otherwise.
+    initial_state_error : ndarray or callable, optional
+        Added to ``x̄_d(0)`` at the start of every trial in reset mode, and of the first trial otherwise:
+        an array (m n,), an array (iterations, m n), or ``f(iteration) -> (m n,)`` (absolute iteration index).
     memory : ndarray, shape (N, p), optional
         Initial learning memory (continue learning); zeros by default.
+    initial_state : ndarray, shape (m n,), optional
+        State at the start of the first trial in align and repetitive modes (continue a run); default
+        ``x̄_d(0)`` plus the initial-state error.
+    start_iteration : int
+        Index of the first iteration (continue a run): numbers the iterations, sets the clock of the
+        repetitive mode and selects the non-repeatable disturbance of each iteration.
     truth : Truth, optional
         If given, ``E``, ``dE`` and ``dE_bound`` (eqs. 13, 19) are recorded.
     engine : {"compiled", "reference"}
@@ -147,6 +173,8 @@ def simulate(
     ------
     DivergenceError
         If the state or input leaves its limit; ``error.result`` holds the completed iterations.
+    RunInterrupted
+        On Ctrl-C; ``error.result`` holds the completed iterations.
     """
     options = options if options is not None else SimulationOptions()
     if mode not in MODE_CATEGORY:
@@ -163,88 +191,120 @@ def simulate(
     n_samples = options.samples_per_period(period)
     ts = options.sample_period
     nx, n, p = plant.state_dim, plant.n_channels, partition.n_learned
-    errors = _initial_errors(initial_state_error, iterations, nx)
+    if isinstance(start_iteration, bool) or not isinstance(start_iteration, (int, np.integer)) or start_iteration < 0:
+        raise InvalidParameterError(f"start_iteration must be an integer >= 0, got {start_iteration!r}")
+    initial_error = _initial_error_source(initial_state_error, start_iteration, iterations, nx)
+    if initial_state is not None:
+        initial_state = finite_array("initial_state", initial_state, shape=(nx,))
     controller = RLCController(partition, gains, n_samples=n_samples, memory=memory)
 
     sample_times = np.arange(n_samples + 1) * ts
     desired_fixed = np.ascontiguousarray(trajectory.state(sample_times, plant.order))
     gamma = truth.gamma(sample_times[:-1]) if truth is not None else None
     loop = period_loop(plant, partition) if engine == "compiled" else None
-    plant_params = plant.kernel_params()
     partition_params = partition.kernel_params()
     coefficients = partition.surface.full_coefficients()
     gain_params = gains.kernel_params()
 
     result = RunResult(mode=mode, sample_period=ts)
-    rows: dict[str, list] = {"max_abs_e": [], "rms_sigma": [], "max_abs_u": []}
+    rows: dict[str, list] = {"iteration": [], "max_abs_e": [], "rms_sigma": [], "max_abs_u": []}
     if truth is not None:
         rows.update(E=[], dE=[], dE_bound=[])
-    state = desired_fixed[0] + errors[0]
+    first = start_iteration
+    state = initial_state if initial_state is not None else desired_fixed[0] + initial_error(first)
     x_log = np.zeros((n_samples + 1, nx))
     u_log = np.zeros((n_samples, n))
     sigma_log = np.zeros((n_samples + 1, n))
+    completed_memory = controller.memory.copy()
 
-    for i in range(iterations):
-        t0 = i * period if mode == "repetitive" else 0.0
-        if mode == "repetitive":
-            x_desired = np.ascontiguousarray(trajectory.state(t0 + sample_times, plant.order))
-        else:
-            x_desired = desired_fixed
-        if mode == "reset":
-            state = desired_fixed[0] + errors[i]
-        x0 = np.ascontiguousarray(state, dtype=float)
-        memory_before = controller.memory.copy()
-        if loop is not None:
-            status, sample = loop(
-                x0, t0, ts, options.substeps, plant_params, partition_params, coefficients, x_desired,
-                controller.memory, gain_params, options.state_limit, options.input_limit, x_log, u_log, sigma_log,
-            )
-        else:
-            status, sample = reference_period(
-                plant, controller, x0=x0, t0=t0, sample_period=ts, substeps=options.substeps, x_desired=x_desired,
-                state_limit=options.state_limit, input_limit=options.input_limit,
-                x_log=x_log, u_log=u_log, sigma_log=sigma_log,
-            )
-        if status != STATUS_OK:
-            result.metrics = {key: np.array(value) for key, value in rows.items()}
-            result.memory = memory_before
-            what = "input" if status == STATUS_INPUT else "state"
-            limit = options.input_limit if status == STATUS_INPUT else options.state_limit
-            time = sample * ts
-            raise DivergenceError(
-                f"run diverged in mode {mode!r} at iteration {i}, t = {time:.4f} s into the period "
-                f"(absolute t = {t0 + time:.4f} s): the {what} became non-finite or exceeded {limit:g}; "
-                f"{i} completed iteration(s) kept",
-                mode=mode, iteration=i, time=time, result=result,
-            )
-        state = x_log[n_samples].copy()
-        error = x_desired[:, :n] - x_log[:, :n]
-        metrics: dict[str, float | np.ndarray] = {
-            "max_abs_e": np.max(np.abs(error), axis=0),
-            "rms_sigma": float(np.sqrt(np.mean(np.sum(sigma_log**2, axis=1)))),
-            "max_abs_u": float(np.max(np.abs(u_log))),
-        }
-        if truth is not None:
-            e_before = ts * float(np.sum((gamma - memory_before) ** 2))
-            e_after = ts * float(np.sum((gamma - controller.memory) ** 2))
-            s0, s_end = sigma_log[0], sigma_log[n_samples]
-            bound = (
-                -gains.beta_ff * s_end @ truth.inertia(x_log[n_samples]) @ s_end
-                + gains.beta_ff * s0 @ truth.inertia(x_log[0]) @ s0
-                - 2.0 * gains.beta_ff * gains.beta_fb * ts * float(np.sum(sigma_log[:-1] ** 2))
-            )
-            metrics.update(E=e_before, dE=e_after - e_before, dE_bound=float(bound))
-        for key, value in metrics.items():
-            rows[key].append(value)
-        last = i == iterations - 1
-        if keep_every and (i == 0 or last or i % keep_every == 0):
-            result.trials.append(
-                Trial(t0 + sample_times, x_log.copy(), x_desired.copy(), sigma_log.copy(), u_log.copy(), memory_before)
-            )
-            result.kept.append(i)
-        if on_iteration is not None:
-            on_iteration(i, metrics)
-    result.metrics = {key: np.array(value) for key, value in rows.items()}
-    result.memory = controller.memory.copy()
-    result.final_state = state
-    return result
+    def finished() -> RunResult:
+        """The result of the iterations completed so far."""
+        result.metrics = {key: np.array(value) for key, value in rows.items()}
+        result.memory = completed_memory
+        result.final_state = state
+        return result
+
+    try:
+        for i in range(first, first + iterations):
+            t0 = i * period if mode == "repetitive" else 0.0
+            if mode == "repetitive":
+                x_desired = np.ascontiguousarray(trajectory.state(t0 + sample_times, plant.order))
+            else:
+                x_desired = desired_fixed
+            x0 = desired_fixed[0] + initial_error(i) if mode == "reset" else state
+            x0 = np.ascontiguousarray(x0, dtype=float)
+            memory_before = completed_memory
+            if loop is not None:
+                status, sample = loop(
+                    x0, t0, ts, options.substeps, plant.kernel_params(i), partition_params, coefficients, x_desired,
+                    controller.memory, gain_params, options.state_limit, options.input_limit,
+                    x_log, u_log, sigma_log,
+                )
+            else:
+                status, sample = reference_period(
+                    plant, controller, x0=x0, t0=t0, iteration=i, sample_period=ts, substeps=options.substeps,
+                    x_desired=x_desired, state_limit=options.state_limit, input_limit=options.input_limit,
+                    x_log=x_log, u_log=u_log, sigma_log=sigma_log,
+                )
+            if status != STATUS_OK:
+                what = "input" if status == STATUS_INPUT else "state"
+                limit = options.input_limit if status == STATUS_INPUT else options.state_limit
+                time = sample * ts
+                raise DivergenceError(
+                    f"run diverged in mode {mode!r} at iteration {i}, t = {time:.4f} s into the period "
+                    f"(absolute t = {t0 + time:.4f} s): the {what} became non-finite or exceeded {limit:g}; "
+                    f"{i - first} completed iteration(s) kept",
+                    mode=mode, iteration=i, time=time, result=finished(),
+                )
+            metrics = _iteration_metrics(i, x_desired, x_log, u_log, sigma_log, n)
+            if truth is not None:
+                metrics.update(_evaluation(truth, gamma, memory_before, controller.memory, sigma_log, x_log, gains, ts))
+            relative = i - first
+            if keep_every and (relative == 0 or relative == iterations - 1 or relative % keep_every == 0):
+                result.trials.append(
+                    Trial(t0 + sample_times, x_log.copy(), x_desired.copy(), sigma_log.copy(), u_log.copy(),
+                          memory_before)
+                )
+                result.kept.append(i)
+            completed_memory = controller.memory.copy()
+            state = x_log[n_samples].copy()
+            for key, value in metrics.items():
+                rows[key].append(value)
+            if on_iteration is not None:
+                on_iteration(i, metrics)
+    except KeyboardInterrupt:
+        done = len(rows["iteration"])
+        raise RunInterrupted(
+            f"run interrupted in mode {mode!r} after {done} completed iteration(s); they are kept",
+            result=finished(),
+        ) from None
+    return finished()
+
+
+def _iteration_metrics(
+    i: int, x_desired: np.ndarray, x_log: np.ndarray, u_log: np.ndarray, sigma_log: np.ndarray, n: int
+) -> dict[str, float | np.ndarray]:
+    """max |e_j|, RMS σ and max |u| of one iteration (see :mod:`rlc.sim.results`)."""
+    error = x_desired[:, :n] - x_log[:, :n]
+    return {
+        "iteration": i,
+        "max_abs_e": np.max(np.abs(error), axis=0),
+        "rms_sigma": float(np.sqrt(np.mean(np.sum(sigma_log**2, axis=1)))),
+        "max_abs_u": float(np.max(np.abs(u_log))),
+    }
+
+
+def _evaluation(
+    truth: Truth, gamma: np.ndarray, memory_before: np.ndarray, memory_after: np.ndarray, sigma_log: np.ndarray,
+    x_log: np.ndarray, gains: RLCGains, ts: float,
+) -> dict[str, float]:
+    """``E_i`` (eq. 13, rectangle rule), ``ΔE_i`` and the right-hand side of inequality (19)."""
+    e_before = ts * float(np.sum((gamma - memory_before) ** 2))
+    e_after = ts * float(np.sum((gamma - memory_after) ** 2))
+    s0, s_end = sigma_log[0], sigma_log[-1]
+    bound = (
+        -gains.beta_ff * s_end @ truth.inertia(x_log[-1]) @ s_end
+        + gains.beta_ff * s0 @ truth.inertia(x_log[0]) @ s0
+        - 2.0 * gains.beta_ff * gains.beta_fb * ts * float(np.sum(sigma_log[:-1] ** 2))
+    )
+    return {"E": e_before, "dE": e_after - e_before, "dE_bound": float(bound)}

@@ -1,0 +1,73 @@
+"""Runner mechanics: continuing a run, interruption, non-repeatable disturbances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rlc import RLCGains, TwoLinkArm, TwoLinkPartition, simulate
+from rlc.plants.two_link import TorqueDisturbance, two_link_dynamics
+from rlc.sim.runner import RunInterrupted
+
+
+@pytest.mark.parametrize("mode", ["reset", "align", "repetitive"])
+def test_continuing_a_run_equals_running_on(paper_plant, paper_partition, paper_trajectory, periodic_trajectory, mode):
+    trajectory = periodic_trajectory if mode == "repetitive" else paper_trajectory
+    error = lambda i: np.array([0.01 * np.sin(i), 0.0, 0.0, 0.0])  # noqa: E731 - differs per iteration
+    common = dict(gains=RLCGains(), mode=mode, keep_every=0, initial_state_error=error)
+    whole = simulate(paper_plant, paper_partition, trajectory, iterations=8, **common)
+    head = simulate(paper_plant, paper_partition, trajectory, iterations=5, **common)
+    tail = simulate(paper_plant, paper_partition, trajectory, iterations=3, memory=head.memory,
+                    initial_state=head.final_state if mode != "reset" else None, start_iteration=5, **common)
+    np.testing.assert_array_equal(tail.metrics["iteration"], [5, 6, 7])
+    np.testing.assert_allclose(tail.max_abs_e, whole.max_abs_e[5:], rtol=1e-12)
+    np.testing.assert_allclose(tail.memory, whole.memory, rtol=1e-12, atol=1e-13)
+
+
+def test_interruption_keeps_completed_iterations(paper_plant, paper_partition, paper_trajectory):
+    def stop_after_three(i, metrics):
+        if i == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(RunInterrupted, match="3 completed iteration") as caught:
+        simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(), mode="reset", iterations=10,
+                 on_iteration=stop_after_three)
+    kept = caught.value.result
+    assert kept.iterations == 3
+    reference = simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(), mode="reset",
+                         iterations=3)
+    np.testing.assert_array_equal(kept.memory, reference.memory)
+
+
+def test_disturbance_phases_repeat_only_when_asked():
+    fresh = TorqueDisturbance((1.0, 2.0), 3.0, repeatable=False, seed=4)
+    same = TorqueDisturbance((1.0, 2.0), 3.0, repeatable=True, seed=4)
+    assert not np.allclose(fresh.phases(0, 2), fresh.phases(1, 2))
+    np.testing.assert_array_equal(same.phases(0, 2), same.phases(7, 2))
+    np.testing.assert_array_equal(fresh.phases(5, 2), TorqueDisturbance((1.0, 2.0), 3.0, seed=4).phases(5, 2))
+    torques = np.array([fresh.torque(t, i) for t in np.linspace(0, 1, 50) for i in range(5)])
+    assert np.all(np.abs(torques) <= [1.0, 2.0])
+
+
+def test_compiled_dynamics_include_the_disturbance(rng):
+    plant = TwoLinkArm(disturbance=TorqueDisturbance((1.5, 0.7), 2.0, seed=1))
+    dx = np.zeros(4)
+    for iteration in range(3):
+        params = plant.kernel_params(iteration)
+        for t in (0.0, 0.13, 0.71):
+            x = rng.normal(size=4)
+            u = rng.normal(size=2)
+            two_link_dynamics(t, x, u, params, dx)
+            np.testing.assert_allclose(dx, plant.dynamics(t, x, u, iteration), rtol=1e-12, atol=1e-12)
+
+
+def test_non_repeatable_disturbance_is_not_learned_away(paper_trajectory):
+    """Remark 5: what does not repeat stays for the robust part; the error stops improving at a floor."""
+    disturbance = TorqueDisturbance((2.0, 1.0), 3.0, repeatable=False, seed=2)
+    plant = TwoLinkArm(disturbance=disturbance)
+    narrow = TwoLinkPartition.paper()
+    repeatable = TwoLinkArm(disturbance=TorqueDisturbance((2.0, 1.0), 3.0, repeatable=True, seed=2))
+    kwargs = dict(gains=RLCGains(), mode="reset", iterations=40, keep_every=0)
+    fresh = simulate(plant, narrow, paper_trajectory, **kwargs).max_abs_e
+    learned = simulate(repeatable, narrow, paper_trajectory, **kwargs).max_abs_e
+    assert np.all(learned[-1] < 0.2 * fresh[-1])
