@@ -1,0 +1,142 @@
+"""The ``rlc`` command.
+
+``rlc run [CONFIG] [--out DIR] [--set key=value ...] [--resume DIR]`` runs an experiment (the embedded paper
+experiment without CONFIG); ``rlc plot DIR`` redraws figures and report from saved results; ``rlc config show``
+prints a resolved config; ``rlc config check CONFIG`` validates one. Exit status: 0 success, 1 a run
+diverged (its completed iterations are saved), 2 bad input, 130 interrupted (completed iterations saved).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from rlc import __version__
+from rlc.errors import RLCError
+from rlc.experiments.schema import ConfigError, load
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Robust learning control (Xu, Viswanathan & Qu 2000): run experiments, plot results.")
+config_app = typer.Typer(add_completion=False, no_args_is_help=True, help="Show or check experiment configs.")
+app.add_typer(config_app, name="config")
+console = Console(stderr=True)
+
+EXIT_DIVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
+
+
+def _fail(message: str) -> typer.Exit:
+    console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    return typer.Exit(EXIT_BAD_INPUT)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"rlc {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def main(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+) -> None:
+    """Robust learning control for robot manipulators and a class of nonlinear systems."""
+
+
+def _load(config: Path | None, assignments: list[str]):
+    try:
+        return load(config, overrides=assignments)
+    except (ConfigError, RLCError) as error:
+        raise _fail(str(error)) from None
+
+
+@app.command()
+def run(
+    config: Path = typer.Argument(None, help="Experiment config (TOML); the paper's experiment if omitted."),
+    out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>)."),
+    assignments: list[str] = typer.Option([], "--set", help="Override a key: --set cases.reset.run.iterations=10"),
+    resume: Path = typer.Option(None, "--resume", help="Continue learning from the memory saved in this folder."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Run every case of an experiment; write config.toml, <case>/metrics.csv, <case>/trials.h5, figures, report."""
+    from rlc.experiments.execute import run_experiment, validate
+
+    experiment = _load(config, assignments)
+    try:
+        validate(experiment)
+    except (ConfigError, RLCError) as error:
+        raise _fail(str(error)) from None
+    folder = out if out is not None else Path("runs") / experiment.name
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("max|e| {task.fields[error]}"), TimeElapsedColumn(),
+                  console=console, disable=quiet, transient=False) as bar:
+        tasks: dict[str, int] = {}
+
+        def progress(case: str, done: int, total: int, error: float) -> None:
+            if case not in tasks:
+                tasks[case] = bar.add_task(case, total=total, error="—")
+                if quiet or not console.is_terminal:
+                    console.print(f"running case {case}: {total} iteration(s)", highlight=False)
+            if done:
+                bar.update(tasks[case], completed=done, error=f"{error:.2e} rad")
+
+        try:
+            outcome = run_experiment(experiment, folder, resume_dir=resume, progress=progress)
+        except (ConfigError, RLCError) as error:
+            raise _fail(str(error)) from None
+    for message in outcome.messages:
+        console.print(message, highlight=False, soft_wrap=True)
+    console.print(f"results in {folder}/ (report: {folder / 'report.md'})", highlight=False)
+    if outcome.interrupted:
+        console.print("interrupted: the iterations completed before Ctrl-C are saved", highlight=False)
+        raise typer.Exit(EXIT_INTERRUPTED)
+    if outcome.diverged:
+        raise typer.Exit(EXIT_DIVERGED)
+
+
+@app.command()
+def plot(directory: Path = typer.Argument(..., help="An output folder of `rlc run`.")) -> None:
+    """Redraw the figures and the report of saved results, without simulating."""
+    from rlc.experiments.execute import finish
+
+    config_file = directory / "config.toml"
+    if not config_file.exists():
+        raise _fail(f"{directory}: not an rlc output folder (no config.toml)")
+    with config_file.open("rb") as stream:
+        experiment = _load(config_file, [])
+        names = [name for name in tomllib.load(stream).get("cases", {}) if (directory / name / "trials.h5").exists()]
+    if not names:
+        raise _fail(f"{directory}: no saved case (no <case>/trials.h5)")
+    finish(directory, names, experiment)
+    console.print(f"figures in {directory / 'figures'}/, report {directory / 'report.md'}", highlight=False)
+
+
+@config_app.command("show")
+def config_show(
+    config: Path = typer.Argument(None, help="Config to resolve; the embedded paper experiment if omitted."),
+    assignments: list[str] = typer.Option([], "--set", help="Override a key before resolving."),
+) -> None:
+    """Print a config resolved: every case complete, with every default filled in."""
+    typer.echo(_load(config, assignments).to_toml())
+
+
+@config_app.command("check")
+def config_check(
+    config: Path = typer.Argument(..., help="Config to check."),
+    assignments: list[str] = typer.Option([], "--set", help="Override a key before checking."),
+) -> None:
+    """Validate a config and every combination in it, without running."""
+    from rlc.experiments.execute import validate
+
+    experiment = _load(config, assignments)
+    try:
+        setups = validate(experiment)
+    except (ConfigError, RLCError) as error:
+        raise _fail(str(error)) from None
+    for name, setup in setups.items():
+        case = experiment.cases[name]
+        typer.echo(f"{name}: ok — {case.run.mode}, {case.run.iterations} iterations, {setup.n_samples} samples "
+                   f"per period, A is {setup.partition.n_channels}×{setup.partition.n_learned}")

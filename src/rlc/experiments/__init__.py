@@ -1,0 +1,1 @@
+"""Experiments: TOML configs (validated), execution with saved results, figures and a report."""

@@ -1,0 +1,88 @@
+"""``report.md``: the key numbers of every case, what converged and what did not, run times, figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from rlc.atomic import write_text
+from rlc.experiments.storage import read_case
+
+CHOSEN = (0, 1, 9, 19, 49, 99, 299)
+
+
+def verdict(data: dict) -> str:
+    """One-word outcome of a case from its saved metrics and status."""
+    attrs, m = data["attrs"], data["metrics"]
+    if attrs["status"] != "completed":
+        return attrs["status"]
+    worst = m["max_abs_e"].max(axis=1)
+    epsilon = attrs["epsilon_rad"]
+    best, final = worst.min(), worst[-1]
+    u = m["max_abs_u"]
+    if u[-1] > 1.5 * u[0] and final > 1.5 * best:
+        return "losing convergence (error and torque rising)"
+    if final < epsilon and final <= 1.5 * best:
+        return "converging"
+    if best < epsilon:
+        return "lost convergence"
+    return "not below ε"
+
+
+def _row(case: str, data: dict) -> str:
+    attrs, m = data["attrs"], data["metrics"]
+    iterations = m["iteration"]
+    if len(iterations) == 0:
+        return f"| {case} | {attrs['mode']} | 0 | — | — | — | — | {attrs['status']} | {attrs['run_time_s']:.2f} |"
+    worst = m["max_abs_e"].max(axis=1)
+    chosen = [i for i in CHOSEN if i in set(iterations.tolist())]
+    if int(iterations[-1]) not in chosen:
+        chosen.append(int(iterations[-1]))
+    index = {int(v): k for k, v in enumerate(iterations)}
+    errors = ", ".join(f"{i}: {worst[index[i]]:.2e}" for i in chosen)
+    below = np.flatnonzero(worst < attrs["epsilon_rad"])
+    first = str(int(iterations[below[0]])) if below.size else "never"
+    u = m["max_abs_u"]
+    return (f"| {case} | {attrs['mode']} | {len(iterations)} | {errors} | {first} | {u[0]:.2f} | {u[-1]:.2f} | "
+            f"{verdict(data)} | {attrs['run_time_s']:.2f} |")
+
+
+def write_report(out_dir: str | Path, case_names: list[str], *, title: str, description: str) -> Path:
+    """Write ``out_dir/report.md`` from the saved cases (and the figures drawn next to them)."""
+    out_dir = Path(out_dir)
+    loaded = {case: read_case(out_dir / case / "trials.h5") for case in case_names}
+    lines = [f"# {title}", "", description, "",
+             "Max |e| is the worst joint's maximum tracking error in rad at the iterations named; ε is the "
+             "accuracy of the case's config; max |u| in N·m.", "",
+             "| case | mode | iterations | max \\|e\\| at iteration | first < ε | max \\|u\\| first | max \\|u\\| last "
+             "| outcome | run time (s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    lines += [_row(case, data) for case, data in loaded.items()]
+    lines += ["", "## What converged and what did not", ""]
+    for case, data in loaded.items():
+        m = data["metrics"]
+        outcome = verdict(data)
+        if len(m["iteration"]) == 0:
+            lines.append(f"- **{case}**: {outcome} before completing an iteration.")
+            continue
+        worst = m["max_abs_e"].max(axis=1)
+        best = int(np.argmin(worst))
+        text = (f"- **{case}** ({data['attrs']['mode']}): {outcome}; smallest error {worst[best]:.2e} rad at "
+                f"iteration {int(m['iteration'][best])}, last {worst[-1]:.2e} rad")
+        if "dE" in m:
+            violated = np.flatnonzero(m["dE"] > m["dE_bound"])
+            text += (", inequality (19) held in every iteration" if violated.size == 0 else
+                     f", inequality (19) first violated at iteration {int(m['iteration'][violated[0]])}")
+        lines.append(text + ".")
+    lines += ["", "## Figures", "", "![all cases](figures/summary_max_error.png)", ""]
+    for case in loaded:
+        for suffix, caption in (("max_error", "max tracking error per joint"), ("tracking", "tracking and torque"),
+                                ("memory", "learned memory against true γ"),
+                                ("evaluation", "evaluation function and (19)")):
+            if (out_dir / "figures" / f"{case}_{suffix}.png").exists():
+                lines.append(f"![{case}: {caption}](figures/{case}_{suffix}.png)")
+        lines.append("")
+    path = out_dir / "report.md"
+    write_text(path, "\n".join(lines) + "\n")
+    return path

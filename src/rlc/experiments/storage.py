@@ -1,0 +1,156 @@
+"""Saved results of one case: ``metrics.csv`` and ``trials.h5``, both written atomically.
+
+``trials.h5`` layout (K kept iterations, N samples per period, n channels, m n states, p learned entries)::
+
+    /                 attrs: rlc_version, case, mode, sample_period_s, period_s, n_samples, next_iteration,
+                             completed, status, trajectory_fingerprint, layout
+    /iteration        (K,)          int64   iteration index of each kept trial
+    /time             (K, N+1)      s       sample times (absolute in repetitive mode)
+    /x, /x_desired    (K, N+1, mn)  rad, rad/s   actual and desired state [q, q̇]
+    /sigma            (K, N+1, n)   rad/s   sliding variable σ
+    /u                (K, N, n)     N·m     input held over [t_k, t_k+1)
+    /memory           (K, N, p)     learning memory v_i used in each kept trial
+    /memory_final     (N, p)        memory after the last completed iteration (what --resume loads)
+    /final_state      (mn,)         state at the end of the last completed iteration
+    /gamma_true       (N, p)        the simulated plant's γ(t) at the samples (when known)
+    /metrics/<name>   (I,) or (I, n)  per-iteration metrics, as in metrics.csv
+
+Every dataset has a ``units`` attribute. MATLAB's ``h5read`` returns the arrays with the axes reversed
+(``x`` as mn × (N+1) × K), as it does for any row-major HDF5 file.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from rlc import __version__
+from rlc.atomic import atomic_path, write_text
+from rlc.sim.results import RunResult
+
+UNITS = {
+    "iteration": "1", "time": "s", "x": "rad, rad/s", "x_desired": "rad, rad/s", "sigma": "rad/s", "u": "N·m",
+    "memory": "units of γ", "memory_final": "units of γ", "final_state": "rad, rad/s", "gamma_true": "units of γ",
+}
+METRIC_UNITS = {"iteration": "1", "max_abs_e": "rad", "rms_sigma": "rad/s", "max_abs_u": "N·m",
+                "E": "(units of γ)²·s", "dE": "(units of γ)²·s", "dE_bound": "(units of γ)²·s"}
+
+
+def trajectory_fingerprint(x_desired: np.ndarray, sample_period: float, n_learned: int) -> str:
+    """Hash of the desired samples of one period, the sampling period and the memory width: a saved memory
+    can continue only a run with the same fingerprint."""
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(np.round(x_desired, 12)).tobytes())
+    digest.update(np.array([sample_period, n_learned], dtype=float).tobytes())
+    return digest.hexdigest()[:16]
+
+
+def metrics_csv(result: RunResult) -> str:
+    """``iteration,max_abs_e1..N,rms_sigma,max_abs_u[,E,dE,dE_bound]`` as CSV text."""
+    m = result.metrics
+    n = m["max_abs_e"].shape[1] if m["max_abs_e"].ndim == 2 else 0
+    header = ["iteration", *(f"max_abs_e{j + 1}" for j in range(n)), "rms_sigma", "max_abs_u"]
+    has_truth = "E" in m
+    if has_truth:
+        header += ["E", "dE", "dE_bound"]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    for i in range(result.iterations):
+        row = [int(m["iteration"][i]), *(repr(float(v)) for v in m["max_abs_e"][i]),
+               repr(float(m["rms_sigma"][i])), repr(float(m["max_abs_u"][i]))]
+        if has_truth:
+            row += [repr(float(m[key][i])) for key in ("E", "dE", "dE_bound")]
+        writer.writerow(row)
+    return buffer.getvalue()
+
+
+def read_metrics(path: str | Path) -> dict[str, np.ndarray]:
+    """Read ``metrics.csv`` back: ``max_abs_e`` as (I, n), the other columns as (I,)."""
+    with open(path, newline="", encoding="utf-8") as stream:
+        rows = list(csv.DictReader(stream))
+    if not rows:
+        return {}
+    columns = rows[0].keys()
+    error_columns = sorted((c for c in columns if c.startswith("max_abs_e")), key=lambda c: int(c[9:]))
+    out = {"max_abs_e": np.array([[float(r[c]) for c in error_columns] for r in rows])}
+    for c in columns:
+        if c not in error_columns:
+            out[c] = np.array([float(r[c]) for r in rows])
+    out["iteration"] = out["iteration"].astype(int)
+    return out
+
+
+@dataclass(frozen=True)
+class CaseMeta:
+    """Attributes stored with a case."""
+
+    case: str
+    mode: str
+    status: str
+    period_s: float
+    fingerprint: str
+    n_channels: int
+    epsilon: float
+    run_time_s: float
+
+
+def write_case(folder: str | Path, result: RunResult, meta: CaseMeta, *, gamma_true: np.ndarray | None) -> None:
+    """Write ``metrics.csv`` and ``trials.h5`` of one case into ``folder`` (atomically, each)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_text(folder / "metrics.csv", metrics_csv(result))
+    with atomic_path(folder / "trials.h5") as temporary, h5py.File(temporary, "w") as f:
+        n_samples = result.memory.shape[0]
+        f.attrs.update(
+            rlc_version=__version__, case=meta.case, mode=meta.mode, status=meta.status,
+            sample_period_s=result.sample_period, period_s=meta.period_s, n_samples=n_samples,
+            completed=result.iterations,
+            next_iteration=int(result.metrics["iteration"][-1]) + 1 if result.iterations else _first(result),
+            trajectory_fingerprint=meta.fingerprint, layout="see rlc.experiments.storage",
+            n_channels=meta.n_channels, epsilon_rad=meta.epsilon, run_time_s=meta.run_time_s,
+        )
+        nx, n = result.final_state.size, meta.n_channels
+        signals = {
+            "iteration": np.array(result.kept, dtype=np.int64),
+            "time": _stack([t.time for t in result.trials], (0, n_samples + 1)),
+            "x": _stack([t.x for t in result.trials], (0, n_samples + 1, nx)),
+            "x_desired": _stack([t.x_desired for t in result.trials], (0, n_samples + 1, nx)),
+            "sigma": _stack([t.sigma for t in result.trials], (0, n_samples + 1, n)),
+            "u": _stack([t.u for t in result.trials], (0, n_samples, n)),
+            "memory": _stack([t.memory for t in result.trials], (0, *result.memory.shape)),
+            "memory_final": result.memory,
+            "final_state": result.final_state,
+        }
+        if gamma_true is not None:
+            signals["gamma_true"] = gamma_true
+        for name, data in signals.items():
+            chunks = (1, *data.shape[1:]) if data.ndim == 3 and data.shape[0] else None
+            dataset = f.create_dataset(name, data=data, chunks=chunks)
+            dataset.attrs["units"] = UNITS[name]
+        group = f.create_group("metrics")
+        for name, values in result.metrics.items():
+            group.create_dataset(name, data=values).attrs["units"] = METRIC_UNITS[name]
+
+
+def _first(result: RunResult) -> int:
+    return result.kept[0] if result.kept else 0
+
+
+def _stack(arrays: list[np.ndarray], empty_shape: tuple[int, ...]) -> np.ndarray:
+    return np.stack(arrays) if arrays else np.zeros(empty_shape)
+
+
+def read_case(path: str | Path) -> dict[str, object]:
+    """Read ``trials.h5``: every dataset as an array, ``metrics`` as a dict, ``attrs`` as a dict."""
+    with h5py.File(path, "r") as f:
+        out: dict[str, object] = {name: f[name][()] for name in f if isinstance(f[name], h5py.Dataset)}
+        out["metrics"] = {name: f["metrics"][name][()] for name in f["metrics"]}
+        out["attrs"] = {key: (value.item() if hasattr(value, "item") else value) for key, value in f.attrs.items()}
+    return out
