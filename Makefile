@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/python scripts/paper_run.py
+	$(BIN)/rlc run --out runs/paper
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -118,7 +118,7 @@ class RunConfig(_Section):
     epsilon_rad: float = Field(0.05, gt=0.0, allow_inf_nan=False, description="tracking accuracy ε, rad")
     state_limit: float = Field(1e3, gt=0.0, allow_inf_nan=False)
     input_limit: float = Field(1e6, gt=0.0, allow_inf_nan=False, description="N·m")
-    keep_every: int = Field(1, ge=0, description="store signals of every k-th iteration (0: first and last)")
+    keep_every: int = Field(1, ge=0, description="store signals of every k-th iteration, the first and the last (0: none)")
 
 
 class DisturbanceConfig(_Section):
