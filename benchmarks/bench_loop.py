@@ -32,9 +32,9 @@ start = time.perf_counter()
 from rlc import RLCGains, SineCubedTrajectory, TwoLinkArm, TwoLinkPartition, simulate
 imported = time.perf_counter()
 args = (TwoLinkArm(), TwoLinkPartition.paper(), SineCubedTrajectory.paper())
-simulate(*args, gains=RLCGains(), mode="reset", iterations=1)
+simulate(*args, controller=RLCGains(), mode="reset", iterations=1)
 first = time.perf_counter()
-simulate(*args, gains=RLCGains(), mode="reset", iterations=1)
+simulate(*args, controller=RLCGains(), mode="reset", iterations=1)
 second = time.perf_counter()
 print(imported - start, first - imported, second - first, first - start)
 """
@@ -70,34 +70,38 @@ def main() -> None:
 
     # compiled loop alone: periods of the paper run back to back, memory learning as in reset mode
     n = options.samples_per_period(trajectory.duration)
-    desired = np.ascontiguousarray(trajectory.state(np.arange(n + 1) * options.sample_period, 2))
-    loop = period_loop(plant, partition)
+    times = np.arange(n + 1) * options.sample_period
+    reference = np.ascontiguousarray(np.concatenate(list(trajectory.derivatives(times, 2)), axis=-1))
+    law = RLCGains()
+    loop = period_loop(plant, partition, law)
     args = [plant.kernel_params(), partition.kernel_params(), partition.surface.full_coefficients()]
     x_log, u_log, s_log = np.zeros((n + 1, 4)), np.zeros((n, 2)), np.zeros((n + 1, 2))
+    no_limit = np.full(2, np.inf)
     periods = 200
 
     def kernel_run():
         memory = np.zeros((n, partition.n_learned))
         for _ in range(periods):
-            loop(desired[0].copy(), 0.0, options.sample_period, options.substeps, *args, desired, memory,
-                 RLCGains().kernel_params(), options.state_limit, options.input_limit, x_log, u_log, s_log)
+            loop(reference[0, :4].copy(), 0.0, options.sample_period, options.substeps, n, partition.n_learned,
+                 *args, reference, memory, law.kernel_params(), no_limit, False, options.state_limit,
+                 options.input_limit, x_log, u_log, s_log)
 
     kernel_run()
     compiled_samples_per_s = periods * n / best_of(3, kernel_run)
 
     def simulate_run():
-        simulate(plant, partition, trajectory, gains=RLCGains(), mode="reset", iterations=periods, keep_every=0)
+        simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset", iterations=periods, keep_every=0)
 
     simulate_samples_per_s = periods * n / best_of(3, simulate_run)
 
     def reference_run():
-        simulate(plant, partition, trajectory, gains=RLCGains(), mode="reset", iterations=1, engine="reference")
+        simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset", iterations=1, engine="reference")
 
     reference_samples_per_s = n / best_of(2, reference_run)
 
     def paper_three_modes():
         for mode, traj in (("reset", trajectory), ("align", trajectory), ("repetitive", periodic)):
-            simulate(plant, partition, traj, gains=gains, mode=mode, iterations=50)
+            simulate(plant, partition, traj, controller=gains, mode=mode, iterations=50)
 
     paper_three_modes_s = best_of(3, paper_three_modes)
 

@@ -16,7 +16,7 @@ from rlc.errors import (
 
 
 def _run(plant, partition, trajectory, **overrides):
-    kwargs = dict(gains=RLCGains(), mode="reset", iterations=1)
+    kwargs = dict(controller=RLCGains(), mode="reset", iterations=1)
     kwargs.update(overrides)
     return simulate(plant, partition, trajectory, **kwargs)
 

@@ -60,7 +60,7 @@ def test_run_writes_every_file(small_run):
     assert "| reset | reset | 4 |" in report and "figures/reset_max_error.png" in report
     assert not list(out.rglob("*.tmp"))  # no temporary left behind
     header = (out / "reset" / "metrics.csv").read_text().splitlines()[0]
-    assert header == "iteration,max_abs_e1,max_abs_e2,rms_sigma,max_abs_u,E,dE,dE_bound"
+    assert header == "iteration,max_abs_e1,max_abs_e2,rms_sigma,max_abs_u,E,dE,dE_bound,chattering"
 
 
 def test_metrics_agree_with_the_library(small_run):
@@ -68,7 +68,7 @@ def test_metrics_agree_with_the_library(small_run):
     experiment = load(config)
     for name, case in experiment.cases.items():
         setup = build_case(name, case, seed=experiment.seed)
-        direct = simulate(setup.plant, setup.partition, setup.trajectory, gains=setup.gains, mode=case.run.mode,
+        direct = simulate(setup.plant, setup.partition, setup.trajectory, controller=setup.gains, mode=case.run.mode,
                           iterations=case.run.iterations, options=setup.options,
                           initial_state_error=setup.initial_state_error, truth=setup.truth, keep_every=0)
         saved = read_metrics(out / name / "metrics.csv")
@@ -98,7 +98,8 @@ def test_hdf5_layout(small_run):
                           "sigma": (4, 1001, 2), "u": (4, 1000, 2), "memory": (4, 1000, 15),
                           "memory_final": (1000, 15), "final_state": (4,), "gamma_true": (1000, 15)}
         assert f["u"].attrs["units"] == "N·m" and f["x"].attrs["units"] == "rad, rad/s"
-        assert set(f["metrics"]) == {"iteration", "max_abs_e", "rms_sigma", "max_abs_u", "E", "dE", "dE_bound"}
+        assert set(f["metrics"]) == {"iteration", "max_abs_e", "rms_sigma", "max_abs_u", "E", "dE", "dE_bound",
+                                     "chattering"}
         np.testing.assert_array_equal(f["memory"][0], 0.0)  # v_0 = 0
         # the memory of iteration i+1 is what iteration i left
         np.testing.assert_array_equal(f["memory"][3], f["memory"][3])

@@ -5,8 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rlc import RLCController, RLCGains, TwoLinkPartition
+from rlc import OnlineController, RLCGains, TwoLinkPartition
 from rlc.control.rlc import rlc_finish, rlc_step
+
+NO_LIMIT = np.full(2, np.inf)
+X = np.zeros(4)
+REF = np.zeros(6)
 from rlc.errors import InvalidParameterError, NonFiniteError, ShapeError
 
 
@@ -28,7 +32,8 @@ def test_control_equals_eq_17(rng, switching):
         l_g, rho = 0.4, 1.7
         u = np.zeros(2)
         before = memory.copy()
-        rlc_step(3, sigma, a, np.zeros((2, 15)), False, memory, l_g, rho, gains.kernel_params(), u)
+        rlc_step(3, 0.0, X, REF, sigma, a, np.zeros((2, 15)), False, memory, l_g, rho, gains.kernel_params(),
+                 NO_LIMIT, False, np.zeros(8), u)
         w = 0.5 * 7.0 * a @ a.T @ sigma + (0.5 * rho + 3.0) * sigma + l_g * _switch(sigma, switching, 0.2)
         np.testing.assert_allclose(u, a @ before[3] + w, rtol=1e-13)
         # eq. (12): only the row of this sample changes, by β_ff Aᵀσ
@@ -43,11 +48,12 @@ def test_shifted_law_learns_row_k_from_sigma_k_plus_1(rng):
     s0, s1, s2, s_end = (rng.normal(size=2) for _ in range(4))
     a_prev = np.zeros((2, 15))
     u = np.zeros(2)
-    rlc_step(0, s0, a0, a_prev, False, memory, 0.1, 0.0, gains, u)
+    scratch = np.zeros(8)
+    rlc_step(0, 0.0, X, REF, s0, a0, a_prev, False, memory, 0.1, 0.0, gains, NO_LIMIT, False, scratch, u)
     np.testing.assert_array_equal(memory, 0.0)  # nothing learned before σ[1] is seen
-    rlc_step(1, s1, a1, a_prev, True, memory, 0.1, 0.0, gains, u)
-    rlc_step(2, s2, a2, a_prev, True, memory, 0.1, 0.0, gains, u)
-    rlc_finish(3, s_end, a_prev, True, memory, gains)
+    rlc_step(1, 0.0, X, REF, s1, a1, a_prev, True, memory, 0.1, 0.0, gains, NO_LIMIT, False, scratch, u)
+    rlc_step(2, 0.0, X, REF, s2, a2, a_prev, True, memory, 0.1, 0.0, gains, NO_LIMIT, False, scratch, u)
+    rlc_finish(3, s_end, X, REF, a_prev, True, memory, gains, False, scratch)
     np.testing.assert_allclose(memory, 2.0 * np.stack([a0.T @ s1, a1.T @ s2, a2.T @ s_end]), rtol=1e-13)
 
 
@@ -55,18 +61,19 @@ def test_no_learning_law_leaves_memory_alone(rng):
     gains = RLCGains(learning_law="none").kernel_params()
     memory = rng.normal(size=(2, 15))
     before = memory.copy()
-    rlc_step(0, rng.normal(size=2), rng.normal(size=(2, 15)), np.zeros((2, 15)), False, memory, 0.1, 0.0, gains, np.zeros(2))
-    rlc_finish(2, rng.normal(size=2), rng.normal(size=(2, 15)), True, memory, gains)
+    rlc_step(0, 0.0, X, REF, rng.normal(size=2), rng.normal(size=(2, 15)), np.zeros((2, 15)), False, memory, 0.1,
+             0.0, gains, NO_LIMIT, False, np.zeros(8), np.zeros(2))
+    rlc_finish(2, rng.normal(size=2), X, REF, rng.normal(size=(2, 15)), True, memory, gains, False, np.zeros(8))
     np.testing.assert_array_equal(memory, before)
 
 
 def test_online_controller_one_sample_at_a_time(rng):
     partition = TwoLinkPartition.paper()
-    controller = RLCController(partition, RLCGains(learning_law="literal"), n_samples=2)
+    controller = OnlineController(RLCGains(learning_law="literal"), partition, n_samples=2, sample_period=1e-3)
     x = np.array([-1.5, 0.1, 0.2, -0.3])
-    xd = np.array([-1.4, 0.0, 0.0, 0.0])
+    xd = np.array([-1.4, 0.0, 0.0, 0.0, 0.0, 0.0])
     u = controller.step(0.0, x, xd)
-    sigma = 2.0 * (xd[:2] - x[:2]) + (xd[2:] - x[2:])
+    sigma = 2.0 * (xd[:2] - x[:2]) + (xd[2:4] - x[2:])
     a = partition.regressor(0.0, x)
     rho = 1.2 * abs(x[3])
     expected = 0.5 * 10 * a @ a.T @ sigma + (0.5 * rho + 10) * sigma + partition.l_g * np.clip(sigma / 0.1, -1, 1)
@@ -90,4 +97,5 @@ def test_gains_and_memory_are_validated():
     with pytest.raises(InvalidParameterError, match="switching"):
         RLCGains(switching="sign")
     with pytest.raises(ShapeError, match="memory"):
-        RLCController(TwoLinkPartition.paper(), RLCGains(), n_samples=10, memory=np.zeros((10, 14)))
+        OnlineController(RLCGains(), TwoLinkPartition.paper(), n_samples=10, sample_period=1e-3,
+                         memory=np.zeros((10, 14)))

@@ -14,7 +14,7 @@ from rlc.errors import DivergenceError
 def test_default_law_converges_over_300_iterations(paper_plant, paper_partition, paper_trajectory,
                                                     periodic_trajectory, mode):
     trajectory = periodic_trajectory if mode == "repetitive" else paper_trajectory
-    run = simulate(paper_plant, paper_partition, trajectory, gains=RLCGains(), mode=mode, iterations=300,
+    run = simulate(paper_plant, paper_partition, trajectory, controller=RLCGains(), mode=mode, iterations=300,
                    keep_every=0)
     assert np.all(run.max_abs_e[-1] < 1e-4)
     u = run.metrics["max_abs_u"]
@@ -27,7 +27,7 @@ def test_literal_law_diverges_after_a_few_tens_of_iterations(paper_plant, paper_
     """The paper's law at 1 ms: the error falls to ~6e-4 rad, then a ~180 Hz oscillation grows until the
     state leaves its bound; the error names mode, iteration and time and keeps the completed iterations."""
     with pytest.raises(DivergenceError) as caught:
-        simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains.paper(), mode="reset",
+        simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains.paper(), mode="reset",
                  iterations=80, keep_every=0)
     error = caught.value
     assert error.mode == "reset"

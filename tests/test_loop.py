@@ -13,7 +13,7 @@ from rlc import RLCGains, SimulationOptions, TwoLinkArm, TwoLinkParameters, TwoL
 @pytest.mark.parametrize("mode", ["reset", "repetitive"])
 def test_compiled_loop_equals_reference_loop(paper_plant, paper_partition, paper_trajectory, periodic_trajectory, law, mode):
     trajectory = periodic_trajectory if mode == "repetitive" else paper_trajectory
-    kwargs = dict(gains=RLCGains(learning_law=law), mode=mode, iterations=2)
+    kwargs = dict(controller=RLCGains(learning_law=law), mode=mode, iterations=2)
     compiled = simulate(paper_plant, paper_partition, trajectory, engine="compiled", **kwargs)
     reference = simulate(paper_plant, paper_partition, trajectory, engine="reference", **kwargs)
     for fast, slow in zip(compiled.trials, reference.trials, strict=True):
@@ -42,7 +42,7 @@ def test_rk4_agrees_with_solve_ivp_on_a_smooth_plant(paper_trajectory):
     params = TwoLinkParameters(f_s=3.5)  # f_s = f_c: d ≡ 0, friction f_c + f_v q̇ is smooth
     plant = TwoLinkArm(params)
     partition = TwoLinkPartition.from_model(params, lambda_max=(0.0, 1.2))
-    result = simulate(plant, partition, paper_trajectory, gains=RLCGains(), mode="reset", iterations=2)
+    result = simulate(plant, partition, paper_trajectory, controller=RLCGains(), mode="reset", iterations=2)
     trial = result.trials[1]
     replay = _replay_with_solve_ivp(plant, trial, 1e-3)
     assert np.abs(replay - trial.x).max() < 1e-10
@@ -52,7 +52,7 @@ def test_rk4_agrees_with_solve_ivp_on_the_paper_plant(paper_plant, paper_partiti
     """With the paper's friction, exp(−|q̇/θ_s|^0.05) is not Lipschitz at q̇ = 0, so RK4 loses accuracy in the
     few steps where a joint velocity starts at or crosses zero. Farther than 0.01 rad/s from zero the per-sample error is < 1e-10;
     over the whole trial the state stays within 1e-4 (rad, rad/s) of solve_ivp."""
-    result = simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(), mode="reset", iterations=2)
+    result = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="reset", iterations=2)
     trial = result.trials[1]
     replay = _replay_with_solve_ivp(paper_plant, trial, 1e-3)
     assert np.abs(replay - trial.x).max() < 1e-4
@@ -74,7 +74,7 @@ def test_rk4_agrees_with_solve_ivp_on_the_paper_plant(paper_plant, paper_partiti
 def test_substeps_converge(paper_plant, paper_partition, paper_trajectory):
     """Finer RK4 sub-steps change the first trial by little: the hold, not the integrator, sets the response."""
     runs = [
-        simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(), mode="reset", iterations=1,
+        simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="reset", iterations=1,
                  options=SimulationOptions(substeps=s)).trials[0].x
         for s in (1, 2, 8)
     ]

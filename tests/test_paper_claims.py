@@ -16,7 +16,7 @@ def paper_reset_run():
 
     plant, partition, trajectory = TwoLinkArm(), TwoLinkPartition.paper(), SineCubedTrajectory.paper()
     return simulate(
-        plant, partition, trajectory, gains=RLCGains.paper(), mode="reset", iterations=20,
+        plant, partition, trajectory, controller=RLCGains.paper(), mode="reset", iterations=20,
         truth=two_link_truth(plant, partition, trajectory), keep_every=0,
     )
 
@@ -56,14 +56,14 @@ def test_literal_law_breaks_inequality_19_before_it_diverges(paper_reset_run):
 def test_inequality_19_holds_for_the_default_law(paper_plant, paper_partition, paper_trajectory):
     truth = two_link_truth(paper_plant, paper_partition, paper_trajectory)
     for switching in ("sgn", "sat"):
-        run = simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(switching=switching),
+        run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(switching=switching),
                        mode="reset", iterations=20, truth=truth, keep_every=0)
         m = run.metrics
         assert np.all(m["dE"] <= m["dE_bound"] + 1e-9 * m["E"][0])
 
 
 def test_robust_control_alone_does_not_improve(paper_plant, paper_partition, paper_trajectory):
-    run = simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(learning_law="none"),
+    run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(learning_law="none"),
                    mode="reset", iterations=5, keep_every=0)
     np.testing.assert_allclose(run.max_abs_e, np.broadcast_to(run.max_abs_e[0], run.max_abs_e.shape), rtol=1e-12)
     assert np.all(run.max_abs_e[-1] > EPSILON * 1.0)  # and it stays where it started, above ε for joint 1
@@ -74,8 +74,8 @@ def test_robust_control_alone_does_not_improve(paper_plant, paper_partition, pap
 def test_alignment_and_repetitive_modes_agree(paper_plant, paper_partition, paper_trajectory, periodic_trajectory, law):
     """Appendix C: repetitive mode is the alignment mode segmented into periods (first trial on x̄_d(0))."""
     gains = RLCGains(learning_law=law)
-    align = simulate(paper_plant, paper_partition, paper_trajectory, gains=gains, mode="align", iterations=20)
-    repetitive = simulate(paper_plant, paper_partition, periodic_trajectory, gains=gains, mode="repetitive",
+    align = simulate(paper_plant, paper_partition, paper_trajectory, controller=gains, mode="align", iterations=20)
+    repetitive = simulate(paper_plant, paper_partition, periodic_trajectory, controller=gains, mode="repetitive",
                           iterations=20)
     np.testing.assert_allclose(align.max_abs_e, repetitive.max_abs_e, rtol=1e-9)
     assert repetitive.trials[-1].time[0] == pytest.approx(19.0)  # the clock ran on
@@ -83,7 +83,7 @@ def test_alignment_and_repetitive_modes_agree(paper_plant, paper_partition, pape
 
 
 def test_alignment_mode_carries_the_state_over(paper_plant, paper_partition, paper_trajectory):
-    run = simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(), mode="align", iterations=3,
+    run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="align", iterations=3,
                    initial_state_error=np.array([0.02, -0.01, 0.0, 0.0]))
     for before, after in zip(run.trials[:-1], run.trials[1:]):
         np.testing.assert_array_equal(after.x[0], before.x[-1])
@@ -92,7 +92,7 @@ def test_alignment_mode_carries_the_state_over(paper_plant, paper_partition, pap
 
 def test_reset_mode_restarts_each_trial(paper_plant, paper_partition, paper_trajectory):
     error = np.array([0.01, 0.0, 0.0, 0.02])
-    run = simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(), mode="reset", iterations=3,
+    run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="reset", iterations=3,
                    initial_state_error=error)
     for trial in run.trials:
         np.testing.assert_allclose(trial.x[0], trial.x_desired[0] + error)

@@ -14,7 +14,7 @@ from rlc.sim.runner import RunInterrupted
 def test_continuing_a_run_equals_running_on(paper_plant, paper_partition, paper_trajectory, periodic_trajectory, mode):
     trajectory = periodic_trajectory if mode == "repetitive" else paper_trajectory
     error = lambda i: np.array([0.01 * np.sin(i), 0.0, 0.0, 0.0])  # noqa: E731 - differs per iteration
-    common = dict(gains=RLCGains(), mode=mode, keep_every=0, initial_state_error=error)
+    common = dict(controller=RLCGains(), mode=mode, keep_every=0, initial_state_error=error)
     whole = simulate(paper_plant, paper_partition, trajectory, iterations=8, **common)
     head = simulate(paper_plant, paper_partition, trajectory, iterations=5, **common)
     tail = simulate(paper_plant, paper_partition, trajectory, iterations=3, memory=head.memory,
@@ -30,11 +30,11 @@ def test_interruption_keeps_completed_iterations(paper_plant, paper_partition, p
             raise KeyboardInterrupt
 
     with pytest.raises(RunInterrupted, match="3 completed iteration") as caught:
-        simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(), mode="reset", iterations=10,
+        simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="reset", iterations=10,
                  on_iteration=stop_after_three)
     kept = caught.value.result
     assert kept.iterations == 3
-    reference = simulate(paper_plant, paper_partition, paper_trajectory, gains=RLCGains(), mode="reset",
+    reference = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="reset",
                          iterations=3)
     np.testing.assert_array_equal(kept.memory, reference.memory)
 
@@ -67,7 +67,7 @@ def test_non_repeatable_disturbance_is_not_learned_away(paper_trajectory):
     plant = TwoLinkArm(disturbance=disturbance)
     narrow = TwoLinkPartition.paper()
     repeatable = TwoLinkArm(disturbance=TorqueDisturbance((2.0, 1.0), 3.0, repeatable=True, seed=2))
-    kwargs = dict(gains=RLCGains(), mode="reset", iterations=40, keep_every=0)
+    kwargs = dict(controller=RLCGains(), mode="reset", iterations=40, keep_every=0)
     fresh = simulate(plant, narrow, paper_trajectory, **kwargs).max_abs_e
     learned = simulate(repeatable, narrow, paper_trajectory, **kwargs).max_abs_e
     assert np.all(learned[-1] < 0.2 * fresh[-1])

@@ -5,7 +5,8 @@ class of non-linear systems", Int. J. Control 73(10), 2000: the inverse-dynamics
 learning law (eqs. 12, 20), the robust law (eqs. 17, 21, 34) and the three run modes (Theorems 1–3).
 """
 
-from rlc.control.rlc import RLCController, RLCGains
+from rlc.control.base import ControllerSpec, OnlineController
+from rlc.control.rlc import RLCGains
 from rlc.diagnostics import Truth, two_link_truth
 from rlc.partitions.two_link import TwoLinkPartition
 from rlc.plants.two_link import TwoLinkArm, TwoLinkParameters
@@ -17,7 +18,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "FourierTrajectory",
-    "RLCController",
+    "ControllerSpec",
+    "OnlineController",
     "RLCGains",
     "SimulationOptions",
     "SineCubedTrajectory",

@@ -97,7 +97,7 @@ def run_case(name: str, case: CaseConfig, setup: CaseSetup, out_dir: Path, *, re
     status, message = "completed", f"{name}: completed {total} iteration(s)"
     try:
         result: RunResult = simulate(
-            setup.plant, setup.partition, setup.trajectory, gains=setup.gains, mode=case.run.mode,
+            setup.plant, setup.partition, setup.trajectory, controller=setup.gains, mode=case.run.mode,
             iterations=total, options=setup.options, initial_state_error=setup.initial_state_error,
             memory=resume.memory if resume else None,
             initial_state=resume.state if resume and case.run.mode != "reset" else None,

@@ -39,7 +39,8 @@ UNITS = {
     "memory": "units of γ", "memory_final": "units of γ", "final_state": "rad, rad/s", "gamma_true": "units of γ",
 }
 METRIC_UNITS = {"iteration": "1", "max_abs_e": "rad", "rms_sigma": "rad/s", "max_abs_u": "N·m",
-                "E": "(units of γ)²·s", "dE": "(units of γ)²·s", "dE_bound": "(units of γ)²·s"}
+                "E": "(units of γ)²·s", "dE": "(units of γ)²·s", "dE_bound": "(units of γ)²·s",
+                "chattering": "N·m/s"}
 
 
 def trajectory_fingerprint(x_desired: np.ndarray, sample_period: float, n_learned: int) -> str:
@@ -52,13 +53,14 @@ def trajectory_fingerprint(x_desired: np.ndarray, sample_period: float, n_learne
 
 
 def metrics_csv(result: RunResult) -> str:
-    """``iteration,max_abs_e1..N,rms_sigma,max_abs_u[,E,dE,dE_bound]`` as CSV text."""
+    """``iteration,max_abs_e1..N,rms_sigma,max_abs_u[,E,dE,dE_bound],chattering`` as CSV text."""
     m = result.metrics
     n = m["max_abs_e"].shape[1] if m["max_abs_e"].ndim == 2 else 0
     header = ["iteration", *(f"max_abs_e{j + 1}" for j in range(n)), "rms_sigma", "max_abs_u"]
     has_truth = "E" in m
     if has_truth:
         header += ["E", "dE", "dE_bound"]
+    header.append("chattering")
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(header)
@@ -67,6 +69,7 @@ def metrics_csv(result: RunResult) -> str:
                repr(float(m["rms_sigma"][i])), repr(float(m["max_abs_u"][i]))]
         if has_truth:
             row += [repr(float(m[key][i])) for key in ("E", "dE", "dE_bound")]
+        row.append(repr(float(m["chattering"][i])))
         writer.writerow(row)
     return buffer.getvalue()
 

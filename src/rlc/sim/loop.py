@@ -1,18 +1,20 @@
 """The compiled sampled-data loop over one period (trial).
 
 At each sample ``t_k = t0 + k T_s`` the controller measures ``x(t_k)``, computes σ (eq. 5/23), ``A``, the
-bounds and ``u_k`` with :func:`rlc.control.rlc.rlc_step`; ``u_k`` is held (zero-order hold) while a fixed-step
-RK4 with ``substeps`` steps integrates the plant to ``t_{k+1}``. At ``t_N = t0 + T_f`` the final state and σ
-are recorded and the period is closed with :func:`rlc.control.rlc.rlc_finish`.
+bounds and the command ``u_k`` with the law's step kernel (:mod:`rlc.control.base`); the actuator clips it to
+the torque limit and the applied ``u_k`` is held (zero-order hold) while a fixed-step RK4 with ``substeps``
+steps integrates the plant to ``t_{k+1}``. At ``t_N = t0 + T_f`` the final state and σ are recorded and the
+period is closed with the law's finish kernel. ``u_log`` records the applied (clipped) input.
 
-The loop body is written once (:func:`_period_loop`) and specialised per (plant, partition) family: the
-family's compiled functions become globals of a copy of the loop with its own name, so Numba caches each
+The loop body is written once (:func:`_period_loop`) and specialised per (plant, partition, law) family:
+the families' compiled functions become globals of a copy of the loop with its own name, so Numba caches each
 specialisation on disk (``cache=True``) and inlines the plant and partition kernels. Numba checks only the
 loop's own source file to invalidate its cache, so the name also carries a hash of every source file that is
 compiled into it (plant, partition, law): editing any of them compiles afresh instead of loading stale code.
 
-Return status: 0 completed; 1 the state became non-finite or left ``|x_j| ≤ state_limit``; 2 the input became
-non-finite or left ``|u_j| ≤ input_limit``. The second return value is the sample index at which it happened.
+Return status: 0 completed; 1 the state became non-finite or left ``|x_j| ≤ state_limit``; 2 the commanded
+input became non-finite or left ``|u_j| ≤ input_limit``. The second return value is the sample index at which
+it happened.
 """
 
 from __future__ import annotations
@@ -26,24 +28,24 @@ from collections.abc import Callable
 import numba as nb
 import numpy as np
 
-from rlc.control.rlc import rlc_finish, rlc_step
+from rlc.control.base import SCRATCH_SIZE
 
 STATUS_OK, STATUS_STATE, STATUS_INPUT = 0, 1, 2
 
 
 def _period_loop(
-    x0, t0, sample_period, substeps, plant_params, partition_params, coefficients, x_desired, memory, gains,
-    state_limit, input_limit, x_log, u_log, sigma_log,
+    x0, t0, sample_period, substeps, n_samples, n_learned, plant_params, partition_params, coefficients, reference,
+    memory, controller_params, limit, limit_known, state_limit, input_limit, x_log, u_log, sigma_log,
 ):  # pragma: no cover - compiled
-    """One period of the ZOH/RK4 loop. Shapes: x0 (nx,), x_desired (N+1, nx), memory (N, p),
-    x_log (N+1, nx), u_log (N, n), sigma_log (N+1, n)."""
-    n_samples = memory.shape[0]
+    """One period of the ZOH/RK4 loop. Shapes: x0 (nx,), reference (N+1, nx + n), memory (law's),
+    limit (n,), x_log (N+1, nx), u_log (N, n), sigma_log (N+1, n)."""
     nx = x0.shape[0]
     n = u_log.shape[1]
     order = nx // n
-    p = memory.shape[1]
+    p = n_learned
     a = np.zeros((n, p))
     a_prev = np.zeros((n, p))
+    scratch = np.zeros(SCRATCH_SIZE)
     u = np.zeros(n)
     sigma = np.zeros(n)
     x = x0.copy()
@@ -61,18 +63,23 @@ def _period_loop(
         for i in range(n):
             s = 0.0
             for j in range(order):
-                s += coefficients[j] * (x_desired[k, j * n + i] - x[j * n + i])
+                s += coefficients[j] * (reference[k, j * n + i] - x[j * n + i])
             sigma[i] = s
             sigma_log[k, i] = s
         if k == n_samples:
             break
         regressor(t, x, partition_params, a)
-        l_g, rho_bb = bounds(t, x, x_desired[k], partition_params)
-        rlc_step(k, sigma, a, a_prev, has_prev, memory, l_g, rho_bb, gains, u)
+        l_g, rho_bb = bounds(t, x, reference[k], partition_params)
+        control(k, t, x, reference[k], sigma, a, a_prev, has_prev, memory, l_g, rho_bb, controller_params, limit,
+                limit_known, scratch, u)
         has_prev = True
         for i in range(n):
             if not (abs(u[i]) <= input_limit):
                 return STATUS_INPUT, k
+            if u[i] > limit[i]:
+                u[i] = limit[i]
+            elif u[i] < -limit[i]:
+                u[i] = -limit[i]
             u_log[k, i] = u[i]
         for sub in range(substeps):
             ts = t + sub * h
@@ -92,11 +99,12 @@ def _period_loop(
             if not (abs(x[i]) <= state_limit):
                 x_log[k + 1, i] = x[i]
                 return STATUS_STATE, k + 1
-    rlc_finish(n_samples, sigma, a_prev, has_prev, memory, gains)
+    finish(n_samples, sigma, x, reference[n_samples], a_prev, has_prev, memory, controller_params, limit_known,
+           scratch)
     return STATUS_OK, n_samples
 
 
-_SPECIALISED: dict[tuple[str, str], Callable[..., tuple[int, int]]] = {}
+_SPECIALISED: dict[tuple[str, str, str], Callable[..., tuple[int, int]]] = {}
 
 
 def _source_fingerprint(kernels: tuple[Callable[..., object], ...]) -> str:
@@ -118,30 +126,35 @@ def _source_fingerprint(kernels: tuple[Callable[..., object], ...]) -> str:
     return digest.hexdigest()[:12]
 
 
-def period_loop(plant, partition) -> Callable[..., tuple[int, int]]:
-    """The compiled period loop for a plant family and a partition family (built once, cached on disk).
+def period_loop(plant, partition, controller) -> Callable[..., tuple[int, int]]:
+    """The compiled period loop for a plant, a partition and a law family (built once, cached on disk).
 
     Parameters
     ----------
     plant : rlc.plants.Plant
     partition : rlc.partitions.Partition
+    controller : rlc.control.base.ControllerSpec
 
     Returns
     -------
     callable
-        ``loop(x0, t0, sample_period, substeps, plant_params, partition_params, coefficients, x_desired,
-        memory, gains, state_limit, input_limit, x_log, u_log, sigma_log) -> (status, sample)``.
+        ``loop(x0, t0, sample_period, substeps, n_samples, n_learned, plant_params, partition_params, coefficients,
+        reference, memory, controller_params, limit, limit_known, state_limit, input_limit, x_log, u_log,
+        sigma_log) -> (status, sample)``.
     """
-    key = (plant.name, partition.name)
+    key = (plant.name, partition.name, controller.name)
     if key not in _SPECIALISED:
-        kernels = (plant.kernel_dynamics, partition.kernel_regressor, partition.kernel_bounds, rlc_step)
-        name = f"period_loop__{plant.name}__{partition.name}__{_source_fingerprint(kernels)}"
+        kernels = (plant.kernel_dynamics, partition.kernel_regressor, partition.kernel_bounds,
+                   controller.kernel_step, controller.kernel_finish)
+        name = f"period_loop__{plant.name}__{partition.name}__{controller.name}__{_source_fingerprint(kernels)}"
         code = _period_loop.__code__.replace(co_name=name, co_qualname=name)
         namespace = dict(_period_loop.__globals__)
         namespace.update(
             dynamics=plant.kernel_dynamics,
             regressor=partition.kernel_regressor,
             bounds=partition.kernel_bounds,
+            control=controller.kernel_step,
+            finish=controller.kernel_finish,
         )
         _SPECIALISED[key] = nb.njit(cache=True)(types.FunctionType(code, namespace, name))
     return _SPECIALISED[key]

@@ -1,7 +1,7 @@
 """Plain-Python reference loop with the compiled loop's semantics (ZOH, RK4 sub-steps, memory update).
 
-It integrates the plant's NumPy ``dynamics`` and drives :class:`rlc.control.rlc.RLCController` one sample at a
-time — the same path an external engine or a robot driver uses — so comparing it with the compiled loop
+It integrates the plant's NumPy ``dynamics`` and drives :class:`rlc.control.base.OnlineController` one sample
+at a time — the same path an external engine or a robot driver uses — so comparing it with the compiled loop
 checks the loop itself (indexing, hold, integration, period closing), not just the law.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlc.control.rlc import RLCController
+from rlc.control.base import OnlineController
 from rlc.plants.base import Plant
 from rlc.sim.loop import STATUS_INPUT, STATUS_OK, STATUS_STATE
 
@@ -25,14 +25,14 @@ def rk4_step(plant: Plant, t: float, x: np.ndarray, u: np.ndarray, h: float, ite
 
 def reference_period(
     plant: Plant,
-    controller: RLCController,
+    controller: OnlineController,
     *,
     x0: np.ndarray,
     t0: float,
     iteration: int,
     sample_period: float,
     substeps: int,
-    x_desired: np.ndarray,
+    reference: np.ndarray,
     state_limit: float,
     input_limit: float,
     x_log: np.ndarray,
@@ -47,10 +47,11 @@ def reference_period(
     for k in range(n_samples):
         t = t0 + k * sample_period
         x_log[k] = x
-        sigma_log[k] = controller.sigma(x, x_desired[k])
-        u = controller.step(t, x, x_desired[k])
+        sigma_log[k] = controller.sigma(x, reference[k])
+        u = controller.step(t, x, reference[k])
         if not np.all(np.abs(u) <= input_limit):
             return STATUS_INPUT, k
+        u = np.clip(u, -controller.torque_limit, controller.torque_limit)
         u_log[k] = u
         for sub in range(substeps):
             x = rk4_step(plant, t + sub * h, x, u, h, iteration)
@@ -58,6 +59,6 @@ def reference_period(
             x_log[k + 1] = x
             return STATUS_STATE, k + 1
     x_log[n_samples] = x
-    sigma_log[n_samples] = controller.sigma(x, x_desired[n_samples])
-    controller.end_period(x, x_desired[n_samples])
+    sigma_log[n_samples] = controller.sigma(x, reference[n_samples])
+    controller.end_period(x, reference[n_samples])
     return STATUS_OK, n_samples

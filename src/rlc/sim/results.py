@@ -4,7 +4,9 @@ Metrics per iteration i (or period), over the samples ``t_0 .. t_N`` of that ite
 
 * ``max_abs_e`` — ``max_k |x_{1,d,j}(t_k) − x_{1,j}(t_k)|`` per channel (rad for a robot);
 * ``rms_sigma`` — ``(mean_k ‖σ(t_k)‖²)^½``;
-* ``max_abs_u`` — ``max_k max_j |u_j(t_k)|`` (N·m);
+* ``max_abs_u`` — ``max_k max_j |u_j(t_k)|`` of the applied input (N·m);
+* ``chattering`` — total variation of the applied input per second, ``Σ_k Σ_j |u_j[k+1] − u_j[k]| / T_f``
+  (N·m/s);
 * with the true γ known: ``E`` = ``E_i`` of eq. (13) at ``t = T_f`` (rectangle rule over the samples),
   ``dE`` = ``E_{i+1} − E_i`` and ``dE_bound`` = the right-hand side of inequality (19).
 """

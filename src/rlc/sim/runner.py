@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlc.control.rlc import RLCController, RLCGains
+from rlc.control.base import ControllerSpec, OnlineController
+from rlc.control.rlc import RLCGains
 from rlc.diagnostics import Truth
 from rlc.errors import DivergenceError, InvalidParameterError, RLCError, SamplingError, ShapeError
 from rlc.partitions.base import Partition
@@ -53,13 +54,19 @@ class SimulationOptions:
     state_limit : float
         A run whose ``|x_j|`` exceeds this (or becomes non-finite) is stopped as diverged.
     input_limit : float
-        A run whose ``|u_j|`` exceeds this (or becomes non-finite) is stopped as diverged, N·m.
+        A run whose commanded ``|u_j|`` exceeds this (or becomes non-finite) is stopped as diverged, N·m.
+    torque_limit : tuple of float, optional
+        Actuator saturation per channel, N·m: the applied input is clipped to ``±torque_limit``. None: no limit.
+    limit_known : bool
+        Whether the control law knows the torque limit (learning laws then skip samples that saturate).
     """
 
     sample_period: float = 1e-3
     substeps: int = 2
     state_limit: float = 1e3
     input_limit: float = 1e6
+    torque_limit: tuple[float, ...] | None = None
+    limit_known: bool = False
 
     def __post_init__(self) -> None:
         period = finite_scalar("sample_period", self.sample_period)
@@ -68,8 +75,19 @@ class SimulationOptions:
         object.__setattr__(self, "sample_period", period)
         for name in ("state_limit", "input_limit"):
             object.__setattr__(self, name, positive_scalar(name, getattr(self, name)))
+        if self.torque_limit is not None:
+            limits = tuple(positive_scalar("torque_limit", value) for value in self.torque_limit)
+            object.__setattr__(self, "torque_limit", limits)
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:
             raise SamplingError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+
+    def torque_limits(self, n_channels: int) -> np.ndarray:
+        """The actuator limit as an array (n,), infinite where there is none."""
+        if self.torque_limit is None:
+            return np.full(n_channels, np.inf)
+        if len(self.torque_limit) != n_channels:
+            raise ShapeError(f"torque_limit needs {n_channels} entries, got {len(self.torque_limit)}")
+        return np.array(self.torque_limit, dtype=float)
 
     def samples_per_period(self, period: float) -> int:
         """``N = T_f / T_s``; raises :class:`SamplingError` unless it is a whole number."""
@@ -116,7 +134,7 @@ def simulate(
     partition: Partition,
     trajectory: Trajectory,
     *,
-    gains: RLCGains,
+    controller: ControllerSpec,
     mode: str,
     iterations: int,
     options: SimulationOptions | None = None,
@@ -139,7 +157,8 @@ def simulate(
         What the controller knows.
     trajectory : Trajectory
         Desired trajectory; its ``duration`` is the period ``T_f``. Its category must fit ``mode``.
-    gains : RLCGains
+    controller : ControllerSpec
+        The control law and its parameters (:class:`rlc.control.rlc.RLCGains` or a baseline).
     mode : {"reset", "align", "repetitive"}
     iterations : int
         Number of trials (periods) to run, >= 1.
@@ -156,7 +175,7 @@ def simulate(
         Index of the first iteration (continue a run): numbers the iterations, sets the clock of the
         repetitive mode and selects the non-repeatable disturbance of each iteration.
     truth : Truth, optional
-        If given, ``E``, ``dE`` and ``dE_bound`` (eqs. 13, 19) are recorded.
+        If given and the law is RLC, ``E``, ``dE`` and ``dE_bound`` (eqs. 13, 19) are recorded.
     engine : {"compiled", "reference"}
         The compiled loop or the plain-Python reference loop.
     keep_every : int
@@ -196,26 +215,30 @@ def simulate(
     initial_error = _initial_error_source(initial_state_error, start_iteration, iterations, nx)
     if initial_state is not None:
         initial_state = finite_array("initial_state", initial_state, shape=(nx,))
-    controller = RLCController(partition, gains, n_samples=n_samples, memory=memory)
+    spec = controller
+    limits = options.torque_limits(n)
+    online = OnlineController(spec, partition, n_samples=n_samples, sample_period=ts, memory=memory,
+                              torque_limit=limits, limit_known=options.limit_known)
 
     sample_times = np.arange(n_samples + 1) * ts
-    desired_fixed = np.ascontiguousarray(trajectory.state(sample_times, plant.order))
-    gamma = truth.gamma(sample_times[:-1]) if truth is not None else None
-    loop = period_loop(plant, partition) if engine == "compiled" else None
+    reference_fixed = _reference(trajectory, sample_times, plant.order)
+    evaluate = truth is not None and isinstance(spec, RLCGains)
+    gamma = truth.gamma(sample_times[:-1]) if evaluate else None
+    loop = period_loop(plant, partition, spec) if engine == "compiled" else None
     partition_params = partition.kernel_params()
     coefficients = partition.surface.full_coefficients()
-    gain_params = gains.kernel_params()
+    controller_params = spec.kernel_params(sample_period=ts)
 
     result = RunResult(mode=mode, sample_period=ts)
-    rows: dict[str, list] = {"iteration": [], "max_abs_e": [], "rms_sigma": [], "max_abs_u": []}
-    if truth is not None:
+    rows: dict[str, list] = {"iteration": [], "max_abs_e": [], "rms_sigma": [], "max_abs_u": [], "chattering": []}
+    if evaluate:
         rows.update(E=[], dE=[], dE_bound=[])
     first = start_iteration
-    state = initial_state if initial_state is not None else desired_fixed[0] + initial_error(first)
+    state = initial_state if initial_state is not None else reference_fixed[0, :nx] + initial_error(first)
     x_log = np.zeros((n_samples + 1, nx))
     u_log = np.zeros((n_samples, n))
     sigma_log = np.zeros((n_samples + 1, n))
-    completed_memory = controller.memory.copy()
+    completed_memory = online.memory.copy()
 
     def finished() -> RunResult:
         """The result of the iterations completed so far."""
@@ -227,23 +250,23 @@ def simulate(
     try:
         for i in range(first, first + iterations):
             t0 = i * period if mode == "repetitive" else 0.0
-            if mode == "repetitive":
-                x_desired = np.ascontiguousarray(trajectory.state(t0 + sample_times, plant.order))
-            else:
-                x_desired = desired_fixed
-            x0 = desired_fixed[0] + initial_error(i) if mode == "reset" else state
+            reference = _reference(trajectory, t0 + sample_times, plant.order) if mode == "repetitive" \
+                else reference_fixed
+            x0 = reference_fixed[0, :nx] + initial_error(i) if mode == "reset" else state
             x0 = np.ascontiguousarray(x0, dtype=float)
             memory_before = completed_memory
             if loop is not None:
                 status, sample = loop(
-                    x0, t0, ts, options.substeps, plant.kernel_params(i), partition_params, coefficients, x_desired,
-                    controller.memory, gain_params, options.state_limit, options.input_limit,
-                    x_log, u_log, sigma_log,
+                    x0, t0, ts, options.substeps, n_samples, p, plant.kernel_params(i), partition_params,
+                    coefficients, reference, online.memory, controller_params, limits, options.limit_known,
+                    options.state_limit, options.input_limit, x_log, u_log, sigma_log,
                 )
+                if status == STATUS_OK:
+                    spec.after_period(online.memory, sample_period=ts)
             else:
                 status, sample = reference_period(
-                    plant, controller, x0=x0, t0=t0, iteration=i, sample_period=ts, substeps=options.substeps,
-                    x_desired=x_desired, state_limit=options.state_limit, input_limit=options.input_limit,
+                    plant, online, x0=x0, t0=t0, iteration=i, sample_period=ts, substeps=options.substeps,
+                    reference=reference, state_limit=options.state_limit, input_limit=options.input_limit,
                     x_log=x_log, u_log=u_log, sigma_log=sigma_log,
                 )
             if status != STATUS_OK:
@@ -256,17 +279,17 @@ def simulate(
                     f"{i - first} completed iteration(s) kept",
                     mode=mode, iteration=i, time=time, result=finished(),
                 )
-            metrics = _iteration_metrics(i, x_desired, x_log, u_log, sigma_log, n)
-            if truth is not None:
-                metrics.update(_evaluation(truth, gamma, memory_before, controller.memory, sigma_log, x_log, gains, ts))
+            metrics = _iteration_metrics(i, reference, x_log, u_log, sigma_log, n, ts)
+            if evaluate:
+                metrics.update(_evaluation(truth, gamma, memory_before, online.memory, sigma_log, x_log, spec, ts))
             relative = i - first
             if keep_every and (relative == 0 or relative == iterations - 1 or relative % keep_every == 0):
                 result.trials.append(
-                    Trial(t0 + sample_times, x_log.copy(), x_desired.copy(), sigma_log.copy(), u_log.copy(),
+                    Trial(t0 + sample_times, x_log.copy(), reference[:, :nx].copy(), sigma_log.copy(), u_log.copy(),
                           memory_before)
                 )
                 result.kept.append(i)
-            completed_memory = controller.memory.copy()
+            completed_memory = online.memory.copy()
             state = x_log[n_samples].copy()
             for key, value in metrics.items():
                 rows[key].append(value)
@@ -281,16 +304,23 @@ def simulate(
     return finished()
 
 
+def _reference(trajectory: Trajectory, times: np.ndarray, order: int) -> np.ndarray:
+    """``[x̄_d, x_d^{(m)}]`` at ``times``, shape (T, (m + 1) n)."""
+    return np.ascontiguousarray(np.concatenate(list(trajectory.derivatives(times, order)), axis=-1))
+
+
 def _iteration_metrics(
-    i: int, x_desired: np.ndarray, x_log: np.ndarray, u_log: np.ndarray, sigma_log: np.ndarray, n: int
+    i: int, reference: np.ndarray, x_log: np.ndarray, u_log: np.ndarray, sigma_log: np.ndarray, n: int, ts: float
 ) -> dict[str, float | np.ndarray]:
-    """max |e_j|, RMS σ and max |u| of one iteration (see :mod:`rlc.sim.results`)."""
-    error = x_desired[:, :n] - x_log[:, :n]
+    """max |e_j|, RMS σ, max |u| and the chattering index of one iteration (see :mod:`rlc.sim.results`)."""
+    error = reference[:, :n] - x_log[:, :n]
+    duration = u_log.shape[0] * ts
     return {
         "iteration": i,
         "max_abs_e": np.max(np.abs(error), axis=0),
         "rms_sigma": float(np.sqrt(np.mean(np.sum(sigma_log**2, axis=1)))),
         "max_abs_u": float(np.max(np.abs(u_log))),
+        "chattering": float(np.sum(np.abs(np.diff(u_log, axis=0))) / duration),
     }
 
 

@@ -1,0 +1,170 @@
+"""The controller interface: a control law is a frozen dataclass of parameters plus two compiled kernels.
+
+Kernels (all compiled with Numba; the simulation loop inlines them, :class:`OnlineController` calls them one
+sample at a time from Python)::
+
+    kernel_step(k, t, x, reference, sigma, a, a_prev, has_prev, memory, l_g, rho_bb, params,
+                limit, limit_known, scratch, u)
+    kernel_finish(n_samples, sigma_end, x_end, reference_end, a_prev, has_prev, memory, params,
+                  limit_known, scratch)
+
+``k`` is the sample within the period, ``x`` the measured state (m n,), ``reference`` the desired
+``[x̄_d, x_d^{(m)}]`` at the sample ((m+1) n,), ``sigma`` σ (n,), ``a``/``a_prev`` the partition's ``A`` now
+and at the previous sample (n, p), ``memory`` the law's persistent array (its own shape), ``l_g``/``rho_bb``
+the partition's bounds, ``params`` :meth:`ControllerSpec.kernel_params`, ``limit`` the actuator torque limit
+(n,) — applied by the loop after the step — and ``limit_known`` whether the law may use it, ``scratch`` a
+per-period work array (8,) zeroed at each period start, ``u`` the output (n,).
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+from typing import ClassVar
+
+import numpy as np
+
+from rlc.errors import InvalidParameterError, ShapeError
+from rlc.partitions.base import Partition
+from rlc.validation import finite_array
+
+SCRATCH_SIZE = 8
+
+
+class ControllerSpec(abc.ABC):
+    """Parameters and kernels of one control law.
+
+    Attributes
+    ----------
+    name : str
+        Family name; names the compiled loop specialisation.
+    """
+
+    name: ClassVar[str]
+    kernel_step: ClassVar[Callable[..., None]]
+    kernel_finish: ClassVar[Callable[..., None]]
+
+    @abc.abstractmethod
+    def kernel_params(self, *, sample_period: float) -> np.ndarray:
+        """Parameter vector of the kernels, shape (P,)."""
+
+    @abc.abstractmethod
+    def memory_shape(self, n_samples: int, partition: Partition) -> tuple[int, int]:
+        """Shape of the persistent memory for ``n_samples`` samples per period."""
+
+    def initial_memory(self, n_samples: int, partition: Partition) -> np.ndarray:
+        """Memory at the first iteration (zeros unless the law starts from prior knowledge)."""
+        return np.zeros(self.memory_shape(n_samples, partition))
+
+    def after_period(self, memory: np.ndarray, *, sample_period: float) -> None:
+        """Python-side processing of the memory between periods (e.g. a zero-phase filter); in place."""
+
+
+class OnlineController:
+    """Any control law for an online loop: one call per sample, as a robot driver uses it.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        The law and its parameters.
+    partition : Partition
+        What the controller knows (``A``, ``l_g``, ``ρ_BB``, σ).
+    n_samples : int
+        Samples per period ``N = T_f / T_s``.
+    sample_period : float
+        ``T_s``, s.
+    memory : ndarray, optional
+        Initial memory (continue learning); the law's initial memory by default. Copied.
+    torque_limit : ndarray, shape (n,), optional
+        Actuator limit the law may take into account (``limit_known``); none by default.
+    """
+
+    def __init__(
+        self,
+        spec: ControllerSpec,
+        partition: Partition,
+        *,
+        n_samples: int,
+        sample_period: float,
+        memory: np.ndarray | None = None,
+        torque_limit: np.ndarray | None = None,
+        limit_known: bool = False,
+    ) -> None:
+        if n_samples < 1:
+            raise InvalidParameterError(f"n_samples must be >= 1, got {n_samples}")
+        self.spec = spec
+        self.partition = partition
+        self.n_samples = int(n_samples)
+        self.sample_period = float(sample_period)
+        shape = spec.memory_shape(self.n_samples, partition)
+        if memory is None:
+            self.memory = spec.initial_memory(self.n_samples, partition)
+        else:
+            memory = finite_array("memory", memory)
+            if memory.shape != shape:
+                raise ShapeError(f"memory must have shape {shape}, got {memory.shape}")
+            self.memory = memory.copy()
+        n = partition.n_channels
+        self.torque_limit = np.full(n, np.inf) if torque_limit is None else np.array(torque_limit, dtype=float)
+        if self.torque_limit.shape != (n,) or np.any(np.isnan(self.torque_limit)) or np.any(self.torque_limit <= 0):
+            raise ShapeError(f"torque_limit must be {n} positive values (inf for none), got {torque_limit!r}")
+        self.limit_known = bool(limit_known)
+        self._params = spec.kernel_params(sample_period=self.sample_period)
+        self._partition_params = partition.kernel_params()
+        self._a = np.zeros((n, partition.n_learned))
+        self._a_prev = np.zeros_like(self._a)
+        self._scratch = np.zeros(SCRATCH_SIZE)
+        self._has_prev = False
+        self._next_sample = 0
+
+    def begin_period(self) -> None:
+        """Start a trial (or period): the next :meth:`step` is sample 0."""
+        self._has_prev = False
+        self._next_sample = 0
+        self._scratch[:] = 0.0
+
+    def sigma(self, x: np.ndarray, x_desired: np.ndarray) -> np.ndarray:
+        """σ (eq. 5/23) at one sample, shape (n,), from the first m blocks of ``x_desired``."""
+        return self.partition.surface.sigma(x, np.asarray(x_desired)[: np.asarray(x).shape[-1]])
+
+    def step(self, t: float, x: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """Control input for the next sample of the period.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        x : ndarray, shape (m n,)
+            Measured state.
+        reference : ndarray, shape ((m + 1) n,)
+            Desired ``[x̄_d, x_d^{(m)}]`` at this sample.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The commanded input (the actuator clips it to ``torque_limit``).
+        """
+        k = self._next_sample
+        if k >= self.n_samples:
+            raise InvalidParameterError(f"period has {self.n_samples} samples; call end_period() first")
+        x = np.ascontiguousarray(x, dtype=float)
+        reference = np.ascontiguousarray(reference, dtype=float)
+        sigma = self.sigma(x, reference)
+        self.partition.kernel_regressor(float(t), x, self._partition_params, self._a)
+        l_g, rho_bb = self.partition.kernel_bounds(float(t), x, reference, self._partition_params)
+        u = np.zeros(self.partition.n_channels)
+        self.spec.kernel_step(k, float(t), x, reference, sigma, self._a, self._a_prev, self._has_prev, self.memory,
+                              l_g, rho_bb, self._params, self.torque_limit, self.limit_known, self._scratch, u)
+        self._has_prev = True
+        self._next_sample = k + 1
+        return u
+
+    def end_period(self, x_end: np.ndarray, reference_end: np.ndarray) -> None:
+        """Close the period with the state at ``t = T_f`` (laws that learn from the next sample use it)."""
+        x_end = np.ascontiguousarray(x_end, dtype=float)
+        reference_end = np.ascontiguousarray(reference_end, dtype=float)
+        self.spec.kernel_finish(self.n_samples, self.sigma(x_end, reference_end), x_end, reference_end,
+                                self._a_prev, self._has_prev, self.memory, self._params, self.limit_known,
+                                self._scratch)
+        self.spec.after_period(self.memory, sample_period=self.sample_period)
+        self.begin_period()
