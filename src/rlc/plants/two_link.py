@@ -156,7 +156,16 @@ class TwoLinkParameters:
         return self.f_s - self.f_c
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
+def stribeck(ratio, exponent):  # pragma: no cover - compiled
+    """``exp(−|ratio|^exponent)`` (1 at ratio = 0), computed as ``exp(−exp(exponent · ln|ratio|))``."""
+    magnitude = abs(ratio)
+    if magnitude == 0.0:
+        return 1.0
+    return math.exp(-math.exp(exponent * math.log(magnitude)))
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def two_link_dynamics(t, x, u, params, dx):  # pragma: no cover - compiled
     """Compiled forward dynamics ``ẋ = [q̇, M⁻¹(u − C q̇ − G − F)]``; writes into ``dx`` (4,)."""
     q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
@@ -174,8 +183,8 @@ def two_link_dynamics(t, x, u, params, dx):  # pragma: no cover - compiled
     rhs2 = u[1] + tau2 - h * w1 * w1 - params[_B6] * c12
     spread = params[_FS] - params[_FC]
     inv_theta = 1.0 / params[_THETA_S]
-    f1 = params[_FC] + spread * math.exp(-(abs(w1 * inv_theta) ** params[_DELTA_S]))
-    f2 = params[_FC] + spread * math.exp(-(abs(w2 * inv_theta) ** params[_DELTA_S]))
+    f1 = params[_FC] + spread * stribeck(w1 * inv_theta, params[_DELTA_S])
+    f2 = params[_FC] + spread * stribeck(w2 * inv_theta, params[_DELTA_S])
     if params[_SIGNED] != 0.0:
         f1 = math.copysign(f1, w1) if w1 != 0.0 else 0.0
         f2 = math.copysign(f2, w2) if w2 != 0.0 else 0.0
