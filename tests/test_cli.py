@@ -68,7 +68,7 @@ def test_metrics_agree_with_the_library(small_run):
     experiment = load(config)
     for name, case in experiment.cases.items():
         setup = build_case(name, case, seed=experiment.seed)
-        direct = simulate(setup.plant, setup.partition, setup.trajectory, controller=setup.gains, mode=case.run.mode,
+        direct = simulate(setup.plant, setup.partition, setup.trajectory, controller=setup.controller, mode=case.run.mode,
                           iterations=case.run.iterations, options=setup.options,
                           initial_state_error=setup.initial_state_error, truth=setup.truth, keep_every=0)
         saved = read_metrics(out / name / "metrics.csv")

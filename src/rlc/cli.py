@@ -39,6 +39,27 @@ def _version(value: bool) -> None:
         raise typer.Exit(0)
 
 
+def _run_with_progress(work, quiet: bool):
+    """Run ``work(progress)`` under a progress bar per case; bad input exits 2."""
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("max|e| {task.fields[error]}"), TimeElapsedColumn(),
+                  console=console, disable=quiet, transient=False) as bar:
+        tasks: dict[str, int] = {}
+
+        def progress(case: str, done: int, total: int, error: float) -> None:
+            if case not in tasks:
+                tasks[case] = bar.add_task(case, total=total, error="—")
+                if quiet or not console.is_terminal:
+                    console.print(f"running case {case}: {total} iteration(s)", highlight=False)
+            if done:
+                bar.update(tasks[case], completed=done, error=f"{error:.2e} rad")
+
+        try:
+            return work(progress)
+        except (ConfigError, RLCError) as error:
+            raise _fail(str(error)) from None
+
+
 @app.callback()
 def main(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
@@ -70,23 +91,8 @@ def run(
     except (ConfigError, RLCError) as error:
         raise _fail(str(error)) from None
     folder = out if out is not None else Path("runs") / experiment.name
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("max|e| {task.fields[error]}"), TimeElapsedColumn(),
-                  console=console, disable=quiet, transient=False) as bar:
-        tasks: dict[str, int] = {}
-
-        def progress(case: str, done: int, total: int, error: float) -> None:
-            if case not in tasks:
-                tasks[case] = bar.add_task(case, total=total, error="—")
-                if quiet or not console.is_terminal:
-                    console.print(f"running case {case}: {total} iteration(s)", highlight=False)
-            if done:
-                bar.update(tasks[case], completed=done, error=f"{error:.2e} rad")
-
-        try:
-            outcome = run_experiment(experiment, folder, resume_dir=resume, progress=progress)
-        except (ConfigError, RLCError) as error:
-            raise _fail(str(error)) from None
+    outcome = _run_with_progress(
+        lambda progress: run_experiment(experiment, folder, resume_dir=resume, progress=progress), quiet)
     for message in outcome.messages:
         console.print(message, highlight=False, soft_wrap=True)
     console.print(f"results in {folder}/ (report: {folder / 'report.md'})", highlight=False)
@@ -95,6 +101,30 @@ def run(
         raise typer.Exit(EXIT_INTERRUPTED)
     if outcome.diverged:
         raise typer.Exit(EXIT_DIVERGED)
+
+
+@app.command()
+def compare(
+    config: Path = typer.Argument(None, help="Comparison config (TOML); the embedded one if omitted."),
+    out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>)."),
+    assignments: list[str] = typer.Option([], "--set", help="Override a key: --set run.iterations=10"),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Run every controller on every scenario; write comparison.csv, figures/comparison.png and report.md."""
+    from rlc.experiments.compare import load_comparison, write_comparison
+    from rlc.experiments.execute import run_cases, validate
+
+    try:
+        comparison = load_comparison(config, overrides=assignments)
+        validate(comparison.config)
+    except (ConfigError, RLCError) as error:
+        raise _fail(str(error)) from None
+    folder = out if out is not None else Path("runs") / comparison.config.name
+    outcome = _run_with_progress(lambda progress: run_cases(comparison.config, folder, progress=progress), quiet)
+    write_comparison(folder, comparison)
+    console.print(f"comparison in {folder / 'comparison.csv'}, report {folder / 'report.md'}", highlight=False)
+    if outcome.interrupted:
+        raise typer.Exit(EXIT_INTERRUPTED)
 
 
 @app.command()

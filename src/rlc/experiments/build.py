@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlc.control.base import ControllerSpec
+from rlc.control.baselines import ILCGains, TwoLinkAdaptive, TwoLinkComputedTorque
 from rlc.control.rlc import RLCGains
 from rlc.diagnostics import Truth, two_link_truth
 from rlc.errors import RLCError
@@ -30,7 +32,7 @@ class CaseSetup:
     plant: TwoLinkArm
     partition: TwoLinkPartition
     trajectory: Trajectory
-    gains: RLCGains
+    controller: ControllerSpec
     options: SimulationOptions
     truth: Truth | None
     initial_state_error: Callable[[int], np.ndarray] | np.ndarray | None
@@ -53,9 +55,10 @@ def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
     prefix = f"cases.{name}"
     with _at(f"{prefix}.plant"):
         parameters = TwoLinkParameters(friction=case.plant.friction, **case.plant.parameters.model_dump())
+        scaled = {key: getattr(parameters, key) * factor for key, factor in case.plant.true_scale.items()}
         d = case.disturbance
         plant = TwoLinkArm(
-            parameters,
+            parameters.with_changes(**scaled),
             disturbance=TorqueDisturbance(d.torque_amplitude, d.torque_frequency_hz, d.torque_repeatable, seed),
         )
     with _at(f"{prefix}.partition.c1"):
@@ -78,17 +81,43 @@ def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
                 tuple(map(tuple, t.cosine_rad)), tuple(map(tuple, t.sine_rad)), t.offset_rad, t.duration_s
             )
     with _at(f"{prefix}.controller"):
-        c = case.controller
-        gains = RLCGains(c.beta_ff, c.beta_fb, c.switching, c.boundary_layer, c.learning_law)
+        controller = build_controller(case, parameters, partition)
     with _at(f"{prefix}.run"):
         r = case.run
-        options = SimulationOptions(r.sample_period_s, r.substeps, r.state_limit, r.input_limit)
+        options = SimulationOptions(r.sample_period_s, r.substeps, r.state_limit, r.input_limit, r.torque_limit,
+                                    r.limit_known)
     with _at(f"{prefix}.run.sample_period_s"):
         n_samples = options.samples_per_period(trajectory.duration)
     with _at(f"{prefix}.run.mode"):
         require_category(trajectory, mode=case.run.mode, order=plant.order)
     truth = two_link_truth(plant, partition, trajectory)
-    return CaseSetup(plant, partition, trajectory, gains, options, truth, _initial_error(case, seed), n_samples)
+    return CaseSetup(plant, partition, trajectory, controller, options, truth, _initial_error(case, seed), n_samples)
+
+
+def _nominal(parameters: TwoLinkParameters, model_error: float) -> TwoLinkParameters:
+    """The designer's model with masses, inertias and friction scaled by ``1 + model_error``."""
+    factor = 1.0 + model_error
+    keys = ("m1", "m2", "inertia1", "inertia2", "f_c", "f_s", "f_v")
+    return parameters.with_changes(**{key: getattr(parameters, key) * factor for key in keys})
+
+
+def build_controller(case: CaseConfig, parameters: TwoLinkParameters, partition: TwoLinkPartition) -> ControllerSpec:
+    """The control law of a case from its ``[controller]`` section and the nominal plant parameters."""
+    c = case.controller
+    if c.kind == "rlc":
+        return RLCGains(c.beta_ff, c.beta_fb, c.switching, c.boundary_layer, c.learning_law, c.robust_part)
+    if c.kind == "ilc":
+        defaults = ILCGains()
+        return ILCGains(defaults.kp if c.kp is None else c.kp, defaults.kd if c.kd is None else c.kd,
+                        c.learn_p, c.learn_d, c.q_filter_hz)
+    nominal = _nominal(parameters, c.model_error)
+    if c.kind == "computed_torque":
+        defaults = TwoLinkComputedTorque()
+        return TwoLinkComputedTorque(nominal, defaults.kp if c.kp is None else c.kp,
+                                     defaults.kd if c.kd is None else c.kd)
+    defaults = TwoLinkAdaptive()
+    return TwoLinkAdaptive(partition.surface.coefficients[0], defaults.kd if c.kd is None else c.kd,
+                           c.adaptation_gain, nominal if c.initial == "nominal" else None, parameters.friction)
 
 
 def _initial_error(case: CaseConfig, seed: int) -> Callable[[int], np.ndarray] | np.ndarray | None:

@@ -97,7 +97,7 @@ def run_case(name: str, case: CaseConfig, setup: CaseSetup, out_dir: Path, *, re
     status, message = "completed", f"{name}: completed {total} iteration(s)"
     try:
         result: RunResult = simulate(
-            setup.plant, setup.partition, setup.trajectory, controller=setup.gains, mode=case.run.mode,
+            setup.plant, setup.partition, setup.trajectory, controller=setup.controller, mode=case.run.mode,
             iterations=total, options=setup.options, initial_state_error=setup.initial_state_error,
             memory=resume.memory if resume else None,
             initial_state=resume.state if resume and case.run.mode != "reset" else None,
@@ -119,6 +119,14 @@ def run_case(name: str, case: CaseConfig, setup: CaseSetup, out_dir: Path, *, re
 def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str | Path | None = None,
                    progress: Progress | None = None) -> Outcome:
     """Validate, run and save every case, then draw figures and write ``report.md`` and ``config.toml``."""
+    outcome = run_cases(config, out_dir, resume_dir=resume_dir, progress=progress)
+    finish(Path(out_dir), list(outcome.statuses), config)
+    return outcome
+
+
+def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str | Path | None = None,
+              progress: Progress | None = None) -> Outcome:
+    """Validate, run and save every case (``config.toml`` and the case folders), without figures or report."""
     out_dir = Path(out_dir)
     setups = validate(config)
     resumes = {name: load_resume(Path(resume_dir), name, setup) for name, setup in setups.items()} if resume_dir \
@@ -132,7 +140,6 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
         outcome.messages.append(message)
         if status == "interrupted":
             break
-    finish(out_dir, list(outcome.statuses), config)
     return outcome
 
 

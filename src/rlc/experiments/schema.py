@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 CASE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 SECTIONS = ("plant", "partition", "trajectory", "controller", "run", "disturbance")
@@ -62,11 +62,23 @@ class TwoLinkParametersConfig(_Section):
 
 
 class PlantConfig(_Section):
-    """The truth: which plant and its parameters."""
+    """The plant: its nominal parameters (what the designer believes) and, in ``true_scale``, factors applied to
+    the truth only (a model mismatch no controller knows, e.g. ``true_scale = { m2 = 1.5 }``)."""
 
     kind: Literal["two_link"] = "two_link"
     friction: Literal["paper", "stribeck"] = "paper"
     parameters: TwoLinkParametersConfig = TwoLinkParametersConfig()
+    true_scale: dict[str, float] = Field(default_factory=dict)
+
+    @field_validator("true_scale")
+    @classmethod
+    def _known_parameters(cls, value: dict[str, float]) -> dict[str, float]:
+        for key, factor in value.items():
+            if key not in TwoLinkParametersConfig.model_fields:
+                raise ValueError(f"unknown parameter {key!r}; choose from {sorted(TwoLinkParametersConfig.model_fields)}")
+            if not (math.isfinite(factor) and factor > 0.0):
+                raise ValueError(f"scale of {key} must be finite and > 0, got {factor}")
+        return value
 
 
 class PartitionConfig(_Section):
@@ -98,14 +110,51 @@ class TrajectoryConfig(_Section):
     sine_rad: list[list[float]] = Field(default_factory=list, description="fourier: (2, K) sine coefficients")
 
 
-class ControllerConfig(_Section):
-    """Gains and options of the RLC law (eqs. 12, 17, 34)."""
+CONTROLLER_KEYS = {
+    "rlc": {"beta_ff", "beta_fb", "switching", "boundary_layer", "learning_law", "robust_part"},
+    "ilc": {"kp", "kd", "learn_p", "learn_d", "q_filter_hz"},
+    "computed_torque": {"kp", "kd", "model_error"},
+    "adaptive": {"kd", "adaptation_gain", "initial", "model_error"},
+}
+"""The keys each controller kind takes (besides ``kind``)."""
 
+
+class ControllerConfig(_Section):
+    """The control law: RLC (eqs. 12, 17, 34) or a baseline (see :mod:`rlc.control.baselines`).
+
+    ``kind`` picks the law; each kind takes only its own keys (:data:`CONTROLLER_KEYS`). Unset gains take the
+    law's defaults. ``model_error`` scales the nominal masses, inertias and friction a model-based law uses
+    (0.2: 20 % too large).
+    """
+
+    kind: Literal["rlc", "ilc", "computed_torque", "adaptive"] = "rlc"
     beta_ff: float = Field(10.0, ge=0.0, allow_inf_nan=False)
     beta_fb: float = Field(10.0, ge=0.0, allow_inf_nan=False)
     switching: Literal["sgn", "sat", "tanh"] = "sat"
     boundary_layer: float = Field(0.1, gt=0.0, allow_inf_nan=False, description="δ, rad/s")
     learning_law: Literal["literal", "shifted", "none"] = "shifted"
+    robust_part: Literal["eq17", "linear"] = "eq17"
+    kp: float | None = Field(None, ge=0.0, allow_inf_nan=False)
+    kd: float | None = Field(None, ge=0.0, allow_inf_nan=False)
+    learn_p: float = Field(20.0, ge=0.0, allow_inf_nan=False)
+    learn_d: float = Field(10.0, ge=0.0, allow_inf_nan=False)
+    q_filter_hz: float | None = Field(None, gt=0.0, allow_inf_nan=False)
+    adaptation_gain: float = Field(5.0, ge=0.0, allow_inf_nan=False)
+    initial: Literal["nominal", "zero"] = "nominal"
+    model_error: float = Field(0.0, gt=-1.0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _keys_fit_kind(self) -> "ControllerConfig":
+        foreign = sorted(self.model_fields_set - CONTROLLER_KEYS[self.kind] - {"kind"})
+        if foreign:
+            raise ValueError(f"{foreign[0]!r} is not a key of controller kind {self.kind!r} "
+                             f"(it takes {sorted(CONTROLLER_KEYS[self.kind])})")
+        return self
+
+    def resolved(self) -> dict[str, Any]:
+        """Only the keys of this kind, for the resolved TOML."""
+        data = self.model_dump(mode="json")
+        return {key: value for key, value in data.items() if key == "kind" or key in CONTROLLER_KEYS[self.kind]}
 
 
 class RunConfig(_Section):
@@ -118,7 +167,16 @@ class RunConfig(_Section):
     epsilon_rad: float = Field(0.05, gt=0.0, allow_inf_nan=False, description="tracking accuracy ε, rad")
     state_limit: float = Field(1e3, gt=0.0, allow_inf_nan=False)
     input_limit: float = Field(1e6, gt=0.0, allow_inf_nan=False, description="N·m")
+    torque_limit: Pair | None = Field(None, description="actuator saturation per joint, N·m")
+    limit_known: bool = Field(False, description="whether the law knows the torque limit")
     keep_every: int = Field(1, ge=0, description="store signals of every k-th iteration, the first and the last (0: none)")
+
+    @field_validator("torque_limit")
+    @classmethod
+    def _positive(cls, value: Pair | None) -> Pair | None:
+        if value is not None and (min(value) <= 0.0 or not all(map(math.isfinite, value))):
+            raise ValueError(f"entries must be finite and > 0, got {list(value)}")
+        return value
 
 
 class DisturbanceConfig(_Section):
@@ -167,7 +225,8 @@ class ExperimentConfig(_Section):
             "name": self.name,
             "description": self.description,
             "seed": self.seed,
-            "cases": {name: _plain(case.model_dump(mode="json")) for name, case in self.cases.items()},
+            "cases": {name: _plain({**case.model_dump(mode="json"), "controller": case.controller.resolved()})
+                      for name, case in self.cases.items()},
         }
         return tomli_w.dumps(data)
 

@@ -1,0 +1,252 @@
+"""``rlc compare``: every controller on every scenario, one table, one figure, the claims measured.
+
+A comparison config has the base sections of an experiment, ``[scenarios.<name>]`` (overrides of any section
+but ``controller``) and ``[controllers.<name>]`` (a ``[controller]`` section each). Case ``<scenario>.<controller>``
+runs that controller on that scenario; all cases share plant, trajectory, sampling and integrator unless the
+scenario changes them.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rlc.atomic import atomic_path, write_text  # noqa: E402
+from rlc.experiments.schema import SECTIONS, ConfigError, ExperimentConfig, apply_overrides, read_toml, resolve  # noqa: E402
+from rlc.experiments.storage import read_case  # noqa: E402
+
+COLUMNS = ("scenario", "controller", "final_max_abs_e1", "final_max_abs_e2", "first_below_epsilon",
+           "max_abs_u", "chattering", "diverged")
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """A resolved comparison: the experiment of all cases and the scenario and controller names in order."""
+
+    config: ExperimentConfig
+    scenarios: tuple[str, ...]
+    controllers: tuple[str, ...]
+
+    @staticmethod
+    def case(scenario: str, controller: str) -> str:
+        """Name of the case that runs ``controller`` on ``scenario``."""
+        return f"{scenario}.{controller}"
+
+
+def default_compare_raw() -> dict[str, Any]:
+    """The embedded comparison config."""
+    text = resources.files("rlc.experiments").joinpath("defaults/compare.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def resolve_comparison(raw: dict[str, Any]) -> Comparison:
+    """Expand scenarios × controllers into cases and validate them (key paths name the scenario/controller)."""
+    allowed = {"name", "description", "seed", "scenarios", "controllers", *SECTIONS}
+    for key in raw:
+        if key not in allowed:
+            raise ConfigError(key, f"unknown key; a comparison takes {sorted(allowed)}")
+    scenarios, controllers = raw.get("scenarios"), raw.get("controllers")
+    for key, table in (("scenarios", scenarios), ("controllers", controllers)):
+        if not isinstance(table, dict) or not table or not all(isinstance(v, dict) for v in table.values()):
+            raise ConfigError(key, "must be a non-empty table of named tables")
+    for name, scenario in scenarios.items():
+        if "controller" in scenario:
+            raise ConfigError(f"scenarios.{name}.controller", "a scenario may not change the controller")
+    cases: dict[str, Any] = {}
+    for scenario_name, scenario in scenarios.items():
+        for controller_name, controller in controllers.items():
+            override = copy.deepcopy(scenario)
+            override["controller"] = copy.deepcopy(controller)
+            cases[Comparison.case(scenario_name, controller_name)] = override
+    expanded = {key: value for key, value in raw.items() if key not in ("scenarios", "controllers")}
+    expanded["cases"] = cases
+    try:
+        config = resolve(expanded)
+    except ConfigError as error:
+        raise ConfigError(_rename(error.path, scenarios, controllers), error.reason) from None
+    return Comparison(config, tuple(scenarios), tuple(controllers))
+
+
+def _rename(path: str, scenarios: dict, controllers: dict) -> str:
+    """``cases.<s>.<c>.controller.x`` → ``controllers.<c>.x``; ``cases.<s>.<c>.y`` → ``scenarios.<s>.y``."""
+    if not path.startswith("cases."):
+        return path
+    for scenario in scenarios:
+        for controller in controllers:
+            prefix = f"cases.{Comparison.case(scenario, controller)}"
+            if path == prefix or path.startswith(prefix + "."):
+                rest = path[len(prefix) + 1:]
+                if rest.startswith("controller"):
+                    return f"controllers.{controller}{rest[len('controller'):]}"
+                return f"scenarios.{scenario}" + (f".{rest}" if rest else "")
+    return path
+
+
+def load_comparison(path: str | Path | None = None, *, overrides: list[str] | None = None) -> Comparison:
+    """Read, override and validate a comparison config (the embedded one when ``path`` is None)."""
+    raw = default_compare_raw() if path is None else read_toml(path)
+    return resolve_comparison(apply_overrides(raw, overrides or []))
+
+
+def summarise(out_dir: Path, comparison: Comparison) -> list[dict[str, Any]]:
+    """One row per case from the saved results (see :data:`COLUMNS`)."""
+    rows = []
+    for scenario in comparison.scenarios:
+        for controller in comparison.controllers:
+            name = comparison.case(scenario, controller)
+            path = out_dir / name / "trials.h5"
+            if not path.exists():
+                continue
+            data = read_case(path)
+            m, attrs = data["metrics"], data["attrs"]
+            errors = m["max_abs_e"]
+            below = np.flatnonzero(np.all(errors < attrs["epsilon_rad"], axis=1)) if len(errors) else np.array([])
+            diverged = attrs["status"] == "diverged"
+            rows.append({
+                "scenario": scenario, "controller": controller,
+                "final_max_abs_e1": float(errors[-1, 0]) if len(errors) else float("nan"),
+                "final_max_abs_e2": float(errors[-1, 1]) if len(errors) else float("nan"),
+                "first_below_epsilon": int(m["iteration"][below[0]]) if below.size else None,
+                "max_abs_u": float(np.max(m["max_abs_u"])) if len(errors) else float("nan"),
+                "chattering": float(m["chattering"][-1]) if len(errors) else float("nan"),
+                "diverged": f"yes (iteration {attrs['next_iteration']})" if diverged else "no",
+                "worst": errors.max(axis=1) if len(errors) else np.array([]),
+                "iterations": m["iteration"],
+                "epsilon": attrs["epsilon_rad"],
+                "status": attrs["status"],
+            })
+    return rows
+
+
+def table_csv(rows: list[dict[str, Any]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for row in rows:
+        writer.writerow(["" if row[c] is None else row[c] for c in COLUMNS])
+    return buffer.getvalue()
+
+
+def table_markdown(rows: list[dict[str, Any]]) -> str:
+    lines = ["| scenario | controller | final max \\|e1\\| (rad) | final max \\|e2\\| (rad) | first < ε | "
+             "max \\|u\\| (N·m) | chattering (N·m/s) | diverged |", "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        first = "never" if row["first_below_epsilon"] is None else str(row["first_below_epsilon"])
+        lines.append(f"| {row['scenario']} | {row['controller']} | {row['final_max_abs_e1']:.2e} | "
+                     f"{row['final_max_abs_e2']:.2e} | {first} | {row['max_abs_u']:.1f} | {row['chattering']:.0f} | "
+                     f"{row['diverged']} |")
+    return "\n".join(lines)
+
+
+def plot_comparison(rows: list[dict[str, Any]], comparison: Comparison, path: Path) -> Path:
+    """All scenarios on one page: the worst joint's max error against iteration, one line per controller."""
+    count = len(comparison.scenarios)
+    columns = min(3, count)
+    lines = (count + columns - 1) // columns
+    figure, axes = plt.subplots(lines, columns, figsize=(5.4 * columns, 3.8 * lines), squeeze=False)
+    colours = plt.get_cmap("tab10")
+    for index, scenario in enumerate(comparison.scenarios):
+        axis = axes[index // columns, index % columns]
+        for k, controller in enumerate(comparison.controllers):
+            row = next((r for r in rows if r["scenario"] == scenario and r["controller"] == controller), None)
+            if row is None or len(row["worst"]) == 0:
+                continue
+            style = "--" if row["status"] == "diverged" else "-"
+            axis.semilogy(row["iterations"], row["worst"], style, color=colours(k % 10), linewidth=1.2,
+                          label=controller + (" (diverged)" if row["status"] == "diverged" else ""))
+            epsilon = row["epsilon"]
+        axis.axhline(epsilon, color="k", linestyle=":", linewidth=0.9)
+        axis.set_title(scenario)
+        axis.set_xlabel("iteration")
+        axis.set_ylabel("max over joints of max |e_j| (rad)")
+        axis.grid(True, which="both", alpha=0.3)
+    for index in range(count, lines * columns):
+        axes[index // columns, index % columns].axis("off")
+    handles, labels = [], []
+    for axis in axes.flat:
+        for handle, label in zip(*axis.get_legend_handles_labels()):
+            label = label.replace(" (diverged)", "")
+            if label not in labels:
+                handles.append(handle)
+                labels.append(label)
+    figure.legend(handles, labels, loc="lower center", ncol=min(5, len(labels)), bbox_to_anchor=(0.5, 0.0))
+    figure.suptitle("Error against iteration for every controller, per scenario (dotted: ε; dashed: diverged)")
+    figure.tight_layout(rect=(0, 0.06, 1, 0.97))
+    with atomic_path(path) as temporary:
+        figure.savefig(temporary, dpi=100, format="png", bbox_inches="tight")
+    plt.close(figure)
+    return path
+
+
+def claims(rows: list[dict[str, Any]]) -> list[str]:
+    """The paper's claims, checked on the saved numbers (only those whose cases are present)."""
+    def get(scenario: str, controller: str) -> dict[str, Any] | None:
+        return next((r for r in rows if r["scenario"] == scenario and r["controller"] == controller), None)
+
+    def worst(row: dict[str, Any]) -> str:
+        return f"{row['worst'][-1]:.2e} rad" if len(row["worst"]) else "—"
+
+    out = []
+    robust = get("nominal", "robust")
+    if robust is not None and len(robust["worst"]) > 1:
+        change = robust["worst"][-1] / robust["worst"][0]
+        verdict = "holds" if change > 0.999 else "does not hold"
+        out.append(f"Robust control alone does not improve over iterations ({verdict}): its error goes from "
+                   f"{robust['worst'][0]:.3e} to {robust['worst'][-1]:.3e} rad (ratio {change:.4f}).")
+    rlc, learning = get("disturbed", "rlc"), get("disturbed", "learning")
+    if rlc is not None and learning is not None:
+        verdict = "holds" if learning["first_below_epsilon"] is None and rlc["first_below_epsilon"] is not None \
+            else "does not hold"
+        out.append(f"Under a non-repeatable disturbance learning alone does not reach ε while RLC does ({verdict}): "
+                   f"learning alone ends at {worst(learning)} (first < ε: {learning['first_below_epsilon']}), RLC at "
+                   f"{worst(rlc)} (first < ε: {rlc['first_below_epsilon']}).")
+    reset, align = get("reset-error", "rlc"), get("align-error", "rlc")
+    if reset is not None and align is not None:
+        verdict = "holds" if align["worst"][-1] < 0.1 * reset["worst"][-1] else "does not hold"
+        out.append(f"Alignment copes with the initial-state error that breaks resetting ({verdict}): RLC ends at "
+                   f"{worst(reset)} with imperfect resetting and at {worst(align)} with alignment.")
+    fast = get("fast", "robust")
+    if fast is not None:
+        verdict = "holds" if fast["first_below_epsilon"] is None else "does not hold"
+        out.append(f"On the fast trajectory under the torque limit, feedback alone stays above ε ({verdict}): "
+                   f"robust control ends at {worst(fast)}; RLC at {worst(get('fast', 'rlc'))} (limit unknown) and "
+                   f"{worst(get('fast-known', 'rlc')) if get('fast-known', 'rlc') else '—'} (limit known).")
+    payload = [get("payload", c) for c in ("rlc", "computed-torque", "adaptive")]
+    if all(row is not None for row in payload):
+        out.append("With the link-2 payload +50 % (unknown to all): RLC ends at " + worst(payload[0]) +
+                   ", computed torque at " + worst(payload[1]) + ", adaptive at " + worst(payload[2]) + ".")
+    diverged = [f"{r['controller']} on {r['scenario']}" for r in rows if r["status"] == "diverged"]
+    if diverged:
+        out.append("Diverged: " + ", ".join(diverged) + ".")
+    return out
+
+
+def write_comparison(out_dir: str | Path, comparison: Comparison) -> Path:
+    """``comparison.csv``, ``figures/comparison.png`` and ``report.md`` from the saved cases."""
+    out_dir = Path(out_dir)
+    rows = summarise(out_dir, comparison)
+    write_text(out_dir / "comparison.csv", table_csv(rows))
+    (out_dir / "figures").mkdir(parents=True, exist_ok=True)
+    plot_comparison(rows, comparison, out_dir / "figures" / "comparison.png")
+    config = comparison.config
+    lines = [f"# rlc comparison: {config.name}", "", config.description, "",
+             "Final values are those of the last iteration; max |u| over the whole run; chattering is the total "
+             "variation of the applied input per second in the last iteration.", "",
+             table_markdown(rows), "", "## The claims, measured", ""]
+    lines += [f"- {claim}" for claim in claims(rows)]
+    lines += ["", "## Error against iteration", "", "![comparison](figures/comparison.png)", ""]
+    path = out_dir / "report.md"
+    write_text(path, "\n".join(lines) + "\n")
+    return path
