@@ -26,12 +26,12 @@ class Truth:
     gamma : callable
         ``gamma(t)``: true γ at times ``t`` (T,), returns shape (T, p).
     inertia : callable
-        ``inertia(x)``: the matrix weighting σ in eq. (19) — ``M(q)`` for a robot, ``B⁻¹`` for eq. (27) —
-        at state ``x`` (m n,), returns shape (n, n).
+        ``inertia(x, t)``: the matrix weighting σ in eq. (19) — ``M(q)`` for a robot, ``B⁻¹`` for eq. (27) —
+        at state ``x`` (m n,) and time ``t`` (s, within the period), returns shape (n, n).
     """
 
     gamma: Callable[[np.ndarray], np.ndarray]
-    inertia: Callable[[np.ndarray], np.ndarray]
+    inertia: Callable[[np.ndarray, float], np.ndarray]
 
 
 def two_link_truth(plant: TwoLinkArm, partition: TwoLinkPartition, trajectory: Trajectory) -> Truth:
@@ -47,4 +47,4 @@ def two_link_truth(plant: TwoLinkArm, partition: TwoLinkPartition, trajectory: T
         d = trajectory.derivatives(np.asarray(t, dtype=float), 2)
         return partition.true_gamma(plant.parameters, d[2] + c1 * d[1])
 
-    return Truth(gamma=gamma, inertia=lambda x: plant.mass_matrix(np.asarray(x)[:2]))
+    return Truth(gamma=gamma, inertia=lambda x, t: plant.mass_matrix(np.asarray(x)[:2]))

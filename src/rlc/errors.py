@@ -59,3 +59,7 @@ class DivergenceError(RLCError, RuntimeError):
         self.iteration = iteration
         self.time = time
         self.result = result
+
+
+class SlowPathWarning(UserWarning):
+    """A run falls back to the plain-Python loop because some user function is not compiled with Numba."""

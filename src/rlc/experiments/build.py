@@ -6,9 +6,13 @@ fit the mode (``run.mode``), the period must be a whole number of samples (``run
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
+import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -18,19 +22,23 @@ from rlc.control.rlc import RLCGains
 from rlc.diagnostics import Truth, two_link_truth
 from rlc.errors import RLCError
 from rlc.experiments.schema import CaseConfig, ConfigError
+from rlc.partitions.base import Partition
 from rlc.partitions.two_link import TwoLinkPartition
+from rlc.plants.base import Plant
 from rlc.plants.two_link import TorqueDisturbance, TwoLinkArm, TwoLinkParameters
 from rlc.sim.runner import SimulationOptions
 from rlc.surface import SlidingSurface
-from rlc.trajectory import FourierTrajectory, SineCubedTrajectory, Trajectory, require_category
+from rlc.systems.assumptions import require_assumptions
+from rlc.systems.system import NormalFormSystem
+from rlc.trajectory import FourierTrajectory, SineCubedTrajectory, Trajectory, check_channels, require_category
 
 
 @dataclass(frozen=True)
 class CaseSetup:
     """Everything :func:`rlc.simulate` needs for one case."""
 
-    plant: TwoLinkArm
-    partition: TwoLinkPartition
+    plant: Plant
+    partition: Partition
     trajectory: Trajectory
     controller: ControllerSpec
     options: SimulationOptions
@@ -44,15 +52,95 @@ def _at(path: str) -> Iterator[None]:
     """Re-raise library errors as :class:`ConfigError` at ``path``."""
     try:
         yield
-    except (RLCError, ValueError) as error:
-        if isinstance(error, ConfigError):
+    except ConfigError as error:
+        if error.path:
             raise
+        raise ConfigError(path, error.reason) from None
+    except (RLCError, ValueError) as error:
         raise ConfigError(path, str(error)) from None
 
 
 def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
-    """Turn ``case`` into plant, partition, trajectory, gains and options; check the combinations."""
+    """Turn ``case`` into plant, partition, trajectory, controller and options; check the combinations."""
     prefix = f"cases.{name}"
+    with _at(f"{prefix}.partition.{'coefficients' if case.partition.coefficients is not None else 'c1'}"):
+        surface = SlidingSurface(tuple(case.partition.coefficients or (case.partition.c1,)))
+    with _at(f"{prefix}.trajectory"):
+        trajectory = build_trajectory(case)
+    if case.plant.kind == "normal_form":
+        plant, partition, truth, controller = _normal_form(prefix, case, surface, trajectory)
+    else:
+        plant, partition, truth, controller = _two_link(prefix, case, surface, trajectory, seed)
+    with _at(f"{prefix}.trajectory"):
+        check_channels(trajectory, plant.n_channels)
+    with _at(f"{prefix}.run"):
+        r = case.run
+        options = SimulationOptions(r.sample_period_s, r.substeps, r.state_limit, r.input_limit, r.torque_limit,
+                                    r.limit_known)
+        options.torque_limits(plant.n_channels)
+    with _at(f"{prefix}.run.sample_period_s"):
+        n_samples = options.samples_per_period(trajectory.duration)
+    with _at(f"{prefix}.run.mode"):
+        require_category(trajectory, mode=case.run.mode, order=plant.order)
+    if case.plant.kind == "normal_form":
+        with _at(f"{prefix}.plant.system"):
+            require_assumptions(load_system(case.plant.system), mode=case.run.mode, period=trajectory.duration)
+    return CaseSetup(plant, partition, trajectory, controller, options, truth, _initial_error(case, seed), n_samples)
+
+
+def build_trajectory(case: CaseConfig) -> Trajectory:
+    """The desired trajectory of a case."""
+    t = case.trajectory
+    offset = tuple(t.offset if t.offset is not None else t.offset_rad)
+    if t.kind == "sine_cubed":
+        amplitude = tuple(t.amplitude) if t.amplitude is not None else tuple(np.deg2rad(t.amplitude_deg))
+        return SineCubedTrajectory(amplitude, offset, t.duration_s, t.periodic_extension)
+    if not t.cosine_rad or not t.sine_rad:
+        raise ConfigError("", "kind 'fourier' needs cosine_rad and sine_rad")
+    return FourierTrajectory(tuple(map(tuple, t.cosine_rad)), tuple(map(tuple, t.sine_rad)), offset, t.duration_s)
+
+
+def load_system(reference: str) -> NormalFormSystem:
+    """The :class:`NormalFormSystem` named by ``'package.module:attribute'`` or ``'path/file.py:attribute'``."""
+    module_name, sep, attribute = reference.rpartition(":")
+    if not sep or not module_name or not attribute:
+        raise ConfigError("", f"expected 'module:attribute' or 'file.py:attribute', got {reference!r}")
+    try:
+        if module_name.endswith(".py"):
+            path = Path(module_name)
+            if not path.is_file():
+                raise ConfigError("", f"no such file {path}")
+            spec = importlib.util.spec_from_file_location(f"rlc_user_system_{path.stem}", path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[spec.name] = module
+            spec.loader.exec_module(module)
+        else:
+            module = importlib.import_module(module_name)
+    except ImportError as error:
+        raise ConfigError("", f"cannot import {module_name!r}: {error}") from None
+    system = getattr(module, attribute, None)
+    if not isinstance(system, NormalFormSystem):
+        raise ConfigError("", f"{reference!r} is not a NormalFormSystem (got {type(system).__name__})")
+    return system
+
+
+def _normal_form(prefix: str, case: CaseConfig, surface: SlidingSurface, trajectory: Trajectory):
+    with _at(f"{prefix}.plant.system"):
+        system = load_system(case.plant.system)
+    with _at(f"{prefix}.partition.coefficients"):
+        partition = system.partition(surface)
+    d = case.disturbance
+    if any(d.torque_amplitude):
+        raise ConfigError(f"{prefix}.disturbance.torque_amplitude",
+                          "a normal-form system carries its disturbance in its own d")
+    if case.controller.kind in ("computed_torque", "adaptive"):
+        raise ConfigError(f"{prefix}.controller.kind", f"{case.controller.kind!r} is built for the two-link arm")
+    with _at(f"{prefix}.controller"):
+        controller = build_controller(case, None, partition)
+    return system.plant(), partition, system.truth(partition, trajectory), controller
+
+
+def _two_link(prefix: str, case: CaseConfig, surface: SlidingSurface, trajectory: Trajectory, seed: int):
     with _at(f"{prefix}.plant"):
         parameters = TwoLinkParameters(friction=case.plant.friction, **case.plant.parameters.model_dump())
         scaled = {key: getattr(parameters, key) * factor for key, factor in case.plant.true_scale.items()}
@@ -61,37 +149,17 @@ def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
             parameters.with_changes(**scaled),
             disturbance=TorqueDisturbance(d.torque_amplitude, d.torque_frequency_hz, d.torque_repeatable, seed),
         )
-    with _at(f"{prefix}.partition.c1"):
-        SlidingSurface((case.partition.c1,))
     with _at(f"{prefix}.partition"):
         lam = None if case.partition.lambda_max == "model" else case.partition.lambda_max
         partition = TwoLinkPartition.from_model(
-            parameters, c1=case.partition.c1, lambda_max=lam, extra_disturbance=case.partition.extra_disturbance_bound
+            parameters, c1=surface.coefficients[0], lambda_max=lam,
+            extra_disturbance=case.partition.extra_disturbance_bound,
         )
-    with _at(f"{prefix}.trajectory"):
-        t = case.trajectory
-        if t.kind == "sine_cubed":
-            trajectory: Trajectory = SineCubedTrajectory(
-                tuple(np.deg2rad(t.amplitude_deg)), t.offset_rad, t.duration_s, t.periodic_extension
-            )
-        else:
-            if not t.cosine_rad or not t.sine_rad:
-                raise ConfigError(f"{prefix}.trajectory", "kind 'fourier' needs cosine_rad and sine_rad")
-            trajectory = FourierTrajectory(
-                tuple(map(tuple, t.cosine_rad)), tuple(map(tuple, t.sine_rad)), t.offset_rad, t.duration_s
-            )
     with _at(f"{prefix}.controller"):
         controller = build_controller(case, parameters, partition)
-    with _at(f"{prefix}.run"):
-        r = case.run
-        options = SimulationOptions(r.sample_period_s, r.substeps, r.state_limit, r.input_limit, r.torque_limit,
-                                    r.limit_known)
-    with _at(f"{prefix}.run.sample_period_s"):
-        n_samples = options.samples_per_period(trajectory.duration)
-    with _at(f"{prefix}.run.mode"):
-        require_category(trajectory, mode=case.run.mode, order=plant.order)
-    truth = two_link_truth(plant, partition, trajectory)
-    return CaseSetup(plant, partition, trajectory, controller, options, truth, _initial_error(case, seed), n_samples)
+    with _at(f"{prefix}.trajectory"):
+        check_channels(trajectory, plant.n_channels)
+    return plant, partition, two_link_truth(plant, partition, trajectory), controller
 
 
 def _nominal(parameters: TwoLinkParameters, model_error: float) -> TwoLinkParameters:
@@ -101,7 +169,7 @@ def _nominal(parameters: TwoLinkParameters, model_error: float) -> TwoLinkParame
     return parameters.with_changes(**{key: getattr(parameters, key) * factor for key in keys})
 
 
-def build_controller(case: CaseConfig, parameters: TwoLinkParameters, partition: TwoLinkPartition) -> ControllerSpec:
+def build_controller(case: CaseConfig, parameters: TwoLinkParameters | None, partition: Partition) -> ControllerSpec:
     """The control law of a case from its ``[controller]`` section and the nominal plant parameters."""
     c = case.controller
     if c.kind == "rlc":

@@ -19,15 +19,13 @@ def verdict(data: dict) -> str:
         return attrs["status"]
     worst = m["max_abs_e"].max(axis=1)
     epsilon = attrs["epsilon_rad"]
-    best, final = worst.min(), worst[-1]
+    best = worst.min()
+    recent = float(np.median(worst[-5:]))
+    if recent <= 2.0 * best:
+        return "converging" if worst[-1] < epsilon else "not below ε"
     u = m["max_abs_u"]
-    if u[-1] > 1.5 * u[0] and final > 1.5 * best:
-        return "losing convergence (error and torque rising)"
-    if final < epsilon and final <= 1.5 * best:
-        return "converging"
-    if best < epsilon:
-        return "lost convergence"
-    return "not below ε"
+    rising = u[-1] > 1.5 * u[int(np.argmin(worst))]
+    return "lost convergence" + (" (error and torque rising)" if rising else "")
 
 
 def _row(case: str, data: dict) -> str:

@@ -65,10 +65,23 @@ class PlantConfig(_Section):
     """The plant: its nominal parameters (what the designer believes) and, in ``true_scale``, factors applied to
     the truth only (a model mismatch no controller knows, e.g. ``true_scale = { m2 = 1.5 }``)."""
 
-    kind: Literal["two_link"] = "two_link"
+    kind: Literal["two_link", "normal_form"] = "two_link"
     friction: Literal["paper", "stribeck"] = "paper"
     parameters: TwoLinkParametersConfig = TwoLinkParametersConfig()
     true_scale: dict[str, float] = Field(default_factory=dict)
+    system: str | None = Field(None, description="normal_form: 'package.module:attribute' or 'file.py:attribute'")
+
+    @model_validator(mode="after")
+    def _kind_keys(self) -> "PlantConfig":
+        if self.kind == "normal_form":
+            if self.system is None:
+                raise ValueError("kind 'normal_form' needs system = 'module:attribute' (or 'file.py:attribute')")
+            foreign = sorted(self.model_fields_set & {"friction", "parameters", "true_scale"})
+            if foreign:
+                raise ValueError(f"{foreign[0]!r} belongs to kind 'two_link'; a normal-form system carries its own truth")
+        elif self.system is not None:
+            raise ValueError("'system' belongs to kind 'normal_form'")
+        return self
 
     @field_validator("true_scale")
     @classmethod
@@ -85,6 +98,8 @@ class PartitionConfig(_Section):
     """The designer's knowledge: surface coefficient and bounds."""
 
     c1: float = Field(2.0, allow_inf_nan=False, description="sliding-surface coefficient, 1/s (Hurwitz: > 0)")
+    coefficients: list[float] | None = Field(
+        None, description="(c_1, ..., c_{m-1}) for a system of order m (replaces c1); Hurwitz")
     lambda_max: Pair | Literal["model"] = Field(
         "model", description="(λ1, λ2) bounds on ‖∂M/∂q_l‖, kg·m²/rad, or 'model' to compute them"
     )
@@ -102,8 +117,11 @@ class TrajectoryConfig(_Section):
     """The desired trajectory."""
 
     kind: Literal["sine_cubed", "fourier"] = "sine_cubed"
-    amplitude_deg: Pair = Field((10.0, 10.0), description="θ0 per joint for sine_cubed, degrees")
-    offset_rad: Pair = Field((-math.pi / 2.0, 0.0), description="constant offset per joint, rad")
+    amplitude_deg: list[float] = Field([10.0, 10.0], description="θ0 per joint for sine_cubed, degrees")
+    offset_rad: list[float] = Field([-math.pi / 2.0, 0.0], description="constant offset per joint, rad")
+    amplitude: list[float] | None = Field(None, description="sine_cubed amplitude per channel in the channel's "
+                                                             "own unit (replaces amplitude_deg)")
+    offset: list[float] | None = Field(None, description="offset per channel in its own unit (replaces offset_rad)")
     duration_s: float = Field(1.0, gt=0.0, allow_inf_nan=False, description="task period T_f, s")
     periodic_extension: bool = Field(False, description="sine_cubed repeated with period T_f (category III)")
     cosine_rad: list[list[float]] = Field(default_factory=list, description="fourier: (2, K) cosine coefficients")

@@ -6,11 +6,9 @@ the torque limit and the applied ``u_k`` is held (zero-order hold) while a fixed
 steps integrates the plant to ``t_{k+1}``. At ``t_N = t0 + T_f`` the final state and σ are recorded and the
 period is closed with the law's finish kernel. ``u_log`` records the applied (clipped) input.
 
-The loop body is written once (:func:`_period_loop`) and specialised per (plant, partition, law) family:
-the families' compiled functions become globals of a copy of the loop with its own name, so Numba caches each
-specialisation on disk (``cache=True``) and inlines the plant and partition kernels. Numba checks only the
-loop's own source file to invalidate its cache, so the name also carries a hash of every source file that is
-compiled into it (plant, partition, law): editing any of them compiles afresh instead of loading stale code.
+The loop body is written once (:func:`_period_loop`) and specialised per (plant, partition, law) family with
+:func:`rlc.kernels.specialise`: the families' compiled functions become globals of a named copy of the loop,
+cached on disk by Numba and keyed by a hash of every source compiled into it.
 
 Return status: 0 completed; 1 the state became non-finite or left ``|x_j| ≤ state_limit``; 2 the commanded
 input became non-finite or left ``|u_j| ≤ input_limit``. The second return value is the sample index at which
@@ -19,16 +17,12 @@ it happened.
 
 from __future__ import annotations
 
-import hashlib
-import inspect
-import sys
-import types
 from collections.abc import Callable
 
-import numba as nb
 import numpy as np
 
 from rlc.control.base import SCRATCH_SIZE
+from rlc.kernels import specialise
 
 STATUS_OK, STATUS_STATE, STATUS_INPUT = 0, 1, 2
 
@@ -107,25 +101,6 @@ def _period_loop(
 _SPECIALISED: dict[tuple[str, str, str], Callable[..., tuple[int, int]]] = {}
 
 
-def _source_fingerprint(kernels: tuple[Callable[..., object], ...]) -> str:
-    """Short hash of the source files that define the loop and the given compiled functions (and what they
-    import from rlc), used to key the on-disk cache of a specialisation."""
-    files = {inspect.getsourcefile(_period_loop)}
-    for kernel in kernels:
-        module = sys.modules[getattr(kernel, "py_func", kernel).__module__]
-        files.add(inspect.getsourcefile(module))
-        files.update(
-            inspect.getsourcefile(value.py_func)
-            for value in vars(module).values()
-            if getattr(value, "py_func", None) is not None
-        )
-    digest = hashlib.sha256()
-    for path in sorted(str(f) for f in files if f):
-        with open(path, "rb") as stream:
-            digest.update(stream.read())
-    return digest.hexdigest()[:12]
-
-
 def period_loop(plant, partition, controller) -> Callable[..., tuple[int, int]]:
     """The compiled period loop for a plant, a partition and a law family (built once, cached on disk).
 
@@ -144,17 +119,11 @@ def period_loop(plant, partition, controller) -> Callable[..., tuple[int, int]]:
     """
     key = (plant.name, partition.name, controller.name)
     if key not in _SPECIALISED:
-        kernels = (plant.kernel_dynamics, partition.kernel_regressor, partition.kernel_bounds,
-                   controller.kernel_step, controller.kernel_finish)
-        name = f"period_loop__{plant.name}__{partition.name}__{controller.name}__{_source_fingerprint(kernels)}"
-        code = _period_loop.__code__.replace(co_name=name, co_qualname=name)
-        namespace = dict(_period_loop.__globals__)
-        namespace.update(
-            dynamics=plant.kernel_dynamics,
-            regressor=partition.kernel_regressor,
-            bounds=partition.kernel_bounds,
-            control=controller.kernel_step,
-            finish=controller.kernel_finish,
-        )
-        _SPECIALISED[key] = nb.njit(cache=True)(types.FunctionType(code, namespace, name))
+        _SPECIALISED[key] = specialise(_period_loop, f"{plant.name}__{partition.name}__{controller.name}", {
+            "dynamics": plant.kernel_dynamics,
+            "regressor": partition.kernel_regressor,
+            "bounds": partition.kernel_bounds,
+            "control": controller.kernel_step,
+            "finish": controller.kernel_finish,
+        })
     return _SPECIALISED[key]

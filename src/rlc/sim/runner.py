@@ -13,6 +13,7 @@ to the plant state at a period boundary:
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -21,7 +22,7 @@ import numpy as np
 from rlc.control.base import ControllerSpec, OnlineController
 from rlc.control.rlc import RLCGains
 from rlc.diagnostics import Truth
-from rlc.errors import DivergenceError, InvalidParameterError, RLCError, SamplingError, ShapeError
+from rlc.errors import DivergenceError, InvalidParameterError, RLCError, SamplingError, ShapeError, SlowPathWarning
 from rlc.partitions.base import Partition
 from rlc.plants.base import Plant
 from rlc.sim.loop import STATUS_INPUT, STATUS_OK, period_loop
@@ -200,6 +201,16 @@ def simulate(
         raise InvalidParameterError(f"unknown mode {mode!r}; choose one of {sorted(MODE_CATEGORY)}")
     if engine not in ENGINES:
         raise InvalidParameterError(f"unknown engine {engine!r}; choose one of {ENGINES}")
+    if engine == "compiled" and not (getattr(plant, "compiled", True) and getattr(partition, "compiled", True)):
+        plain = [*getattr(plant, "plain_functions", list)(), *(["xi/eta"] if not getattr(partition, "compiled", True)
+                                                              else [])]
+        warnings.warn(
+            f"{', '.join(plain)} {'is' if len(plain) == 1 else 'are'} plain Python: this run uses the Python "
+            f"reference loop, about 300 times slower than the compiled one. Decorate the system's functions with "
+            f"@numba.njit (NumPy arrays in and out) to run in the compiled loop.",
+            SlowPathWarning, stacklevel=2,
+        )
+        engine = "reference"
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
         raise InvalidParameterError(f"iterations must be an integer >= 1, got {iterations!r}")
     if keep_every < 0:
@@ -332,9 +343,10 @@ def _evaluation(
     e_before = ts * float(np.sum((gamma - memory_before) ** 2))
     e_after = ts * float(np.sum((gamma - memory_after) ** 2))
     s0, s_end = sigma_log[0], sigma_log[-1]
+    period = ts * (x_log.shape[0] - 1)
     bound = (
-        -gains.beta_ff * s_end @ truth.inertia(x_log[-1]) @ s_end
-        + gains.beta_ff * s0 @ truth.inertia(x_log[0]) @ s0
+        -gains.beta_ff * s_end @ truth.inertia(x_log[-1], period) @ s_end
+        + gains.beta_ff * s0 @ truth.inertia(x_log[0], 0.0) @ s0
         - 2.0 * gains.beta_ff * gains.beta_fb * ts * float(np.sum(sigma_log[:-1] ** 2))
     )
     return {"E": e_before, "dE": e_after - e_before, "dE_bound": float(bound)}

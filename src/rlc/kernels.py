@@ -1,0 +1,89 @@
+"""Specialising compiled kernels: one template, many families, each cached on disk by Numba.
+
+A template is a plain Python function whose free names (``dynamics``, ``user_f``, ...) are bound per family.
+:func:`specialise` copies the template with those globals under a name that carries a hash of every source it
+depends on — the template's module, the bound functions' modules, the text of user functions — so Numba's
+``cache=True`` (which checks only the template's own file) never loads stale machine code. If a bound function
+is plain Python (not a Numba dispatcher), the copy stays plain Python: slower, but it runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import sys
+import types
+from collections.abc import Callable, Iterable
+
+import numba as nb
+
+_DIGESTS: dict[int, str] = {}
+"""Digest of the sources behind each specialised kernel, by ``id`` of the kernel."""
+
+
+def is_compiled(function: Callable[..., object]) -> bool:
+    """True if ``function`` is a Numba dispatcher (callable from compiled code)."""
+    return hasattr(function, "py_func") and hasattr(function, "signatures")
+
+
+def _digest_of(function: Callable[..., object]) -> str:
+    known = _DIGESTS.get(id(function))
+    if known is not None:
+        return known
+    digest = hashlib.sha256()
+    python = getattr(function, "py_func", function)
+    module = sys.modules.get(getattr(python, "__module__", ""), None)
+    files: set[str] = set()
+    if module is not None and getattr(module, "__file__", None):
+        files.add(module.__file__)
+        files.update(
+            inspect.getsourcefile(value.py_func) or ""
+            for value in vars(module).values()
+            if getattr(value, "py_func", None) is not None
+        )
+    for path in sorted(f for f in files if f):
+        with open(path, "rb") as stream:
+            digest.update(stream.read())
+    try:
+        digest.update(inspect.getsource(python).encode())
+    except (OSError, TypeError):
+        digest.update(repr(python).encode())
+    return digest.hexdigest()
+
+
+def source_fingerprint(functions: Iterable[Callable[..., object]]) -> str:
+    """Short hash of the sources behind ``functions`` (their modules, their text, what they were built from)."""
+    digest = hashlib.sha256()
+    for function in functions:
+        digest.update(_digest_of(function).encode())
+    return digest.hexdigest()[:12]
+
+
+def specialise(template: Callable[..., object], label: str, bindings: dict[str, Callable[..., object]]):
+    """A copy of ``template`` with ``bindings`` as globals, compiled with ``cache=True`` if every binding is.
+
+    Parameters
+    ----------
+    template : function
+        Plain Python function; its free global names are looked up in ``bindings`` first.
+    label : str
+        Family label, part of the compiled function's name (letters, digits, underscores).
+    bindings : dict of str to callable
+        Global name → function.
+
+    Returns
+    -------
+    callable
+        A Numba dispatcher, or a plain Python function if any binding is plain Python.
+    """
+    fingerprint = source_fingerprint([template, *bindings.values()])
+    name = f"{template.__name__.strip('_')}__{label}__{fingerprint}"
+    code = template.__code__.replace(co_name=name, co_qualname=name)
+    namespace = dict(template.__globals__)
+    namespace.update(bindings)
+    function = types.FunctionType(code, namespace, name)
+    if all(is_compiled(binding) for binding in bindings.values()):
+        function = nb.njit(cache=True)(function)
+    digest = hashlib.sha256(fingerprint.encode())
+    _DIGESTS[id(function)] = digest.hexdigest()
+    return function
