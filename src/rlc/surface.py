@@ -25,7 +25,8 @@ class SlidingSurface:
     ----------
     coefficients : tuple of float
         ``(c_1, ..., c_{m-1})``, length ``m - 1`` (the leading ``c_m = 1`` is implied). For the robot,
-        ``(c1,)``. The polynomial ``c_1 + c_2 s + ... + c_{m-1} s^{m-2} + s^{m-1}`` must be Hurwitz.
+        ``(c1,)``; empty for a first-order system. The polynomial ``c_1 + c_2 s + ... + s^{m-1}`` must be
+        Hurwitz.
     """
 
     coefficients: tuple[float, ...]
@@ -35,8 +36,6 @@ class SlidingSurface:
         object.__setattr__(self, "coefficients", coefficients)
         if not all(np.isfinite(coefficients)):
             raise NonFiniteError(f"sliding-surface coefficients must be finite, got {coefficients}")
-        if len(coefficients) == 0:
-            raise ShapeError("sliding-surface coefficients need at least c_1 (system order m >= 2)")
         roots = self.roots()
         if np.any(roots.real >= 0.0):
             raise NotHurwitzError(
@@ -44,6 +43,11 @@ class SlidingSurface:
                 f"c_1 + c_2 s + ... + s^(m-1) has roots {np.array2string(roots, precision=4)} with "
                 f"non-negative real part; every root must have negative real part"
             )
+
+    @classmethod
+    def first_order(cls) -> "SlidingSurface":
+        """The surface of a first-order system (m = 1): ``σ = x_d − x``."""
+        return cls(())
 
     @property
     def order(self) -> int:
