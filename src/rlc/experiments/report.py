@@ -70,8 +70,8 @@ def write_report(out_dir: str | Path, case_names: list[str], *, title: str, desc
                 f"iteration {int(m['iteration'][best])}, last {worst[-1]:.2e} rad")
         if "dE" in m:
             violated = np.flatnonzero(m["dE"] > m["dE_bound"])
-            text += (", inequality (19) held in every iteration" if violated.size == 0 else
-                     f", inequality (19) first violated at iteration {int(m['iteration'][violated[0]])}")
+            text += (", inequality (19) (eq. 27 for a normal-form system) held in every iteration" if violated.size == 0 else
+                     f", inequality (19) (eq. 27 for a normal-form system) first violated at iteration {int(m['iteration'][violated[0]])}")
         lines.append(text + ".")
     lines += ["", "## Figures", "", "![all cases](figures/summary_max_error.png)", ""]
     for case in loaded:
