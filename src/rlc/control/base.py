@@ -22,6 +22,7 @@ import abc
 from collections.abc import Callable
 from typing import ClassVar
 
+import numba as nb
 import numpy as np
 
 from rlc.errors import InvalidParameterError, ShapeError
@@ -29,6 +30,18 @@ from rlc.partitions.base import Partition
 from rlc.validation import finite_array
 
 SCRATCH_SIZE = 8
+
+
+@nb.njit(cache=True)
+def sigma_into(x, reference, coefficients, out):  # pragma: no cover - compiled
+    """σ = Σ_j c_j (x_{j,d} − x_j) (eq. 23) into ``out`` (n,), from the first m blocks of ``reference``."""
+    n = out.shape[0]
+    order = coefficients.shape[0]
+    for i in range(n):
+        s = 0.0
+        for j in range(order):
+            s += coefficients[j] * (reference[j * n + i] - x[j * n + i])
+        out[i] = s
 
 
 class ControllerSpec(abc.ABC):
@@ -111,6 +124,8 @@ class OnlineController:
         self.limit_known = bool(limit_known)
         self._params = spec.kernel_params(sample_period=self.sample_period)
         self._partition_params = partition.kernel_params()
+        self._coefficients = partition.surface.full_coefficients()
+        self._sigma = np.zeros(n)
         self._a = np.zeros((n, partition.n_learned))
         self._a_prev = np.zeros_like(self._a)
         self._scratch = np.zeros(SCRATCH_SIZE)
@@ -125,7 +140,10 @@ class OnlineController:
 
     def sigma(self, x: np.ndarray, x_desired: np.ndarray) -> np.ndarray:
         """σ (eq. 5/23) at one sample, shape (n,), from the first m blocks of ``x_desired``."""
-        return self.partition.surface.sigma(x, np.asarray(x_desired)[: np.asarray(x).shape[-1]])
+        out = np.zeros(self.partition.n_channels)
+        sigma_into(np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(x_desired, dtype=float),
+                   self._coefficients, out)
+        return out
 
     def step(self, t: float, x: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """Control input for the next sample of the period.
@@ -149,7 +167,8 @@ class OnlineController:
             raise InvalidParameterError(f"period has {self.n_samples} samples; call end_period() first")
         x = np.ascontiguousarray(x, dtype=float)
         reference = np.ascontiguousarray(reference, dtype=float)
-        sigma = self.sigma(x, reference)
+        sigma = self._sigma
+        sigma_into(x, reference, self._coefficients, sigma)
         self.partition.kernel_regressor(float(t), x, self._partition_params, self._a)
         l_g, rho_bb = self.partition.kernel_bounds(float(t), x, reference, self._partition_params)
         u = np.zeros(self.partition.n_channels)

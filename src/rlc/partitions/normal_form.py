@@ -166,6 +166,10 @@ class NormalFormPartition(Partition):
         """True if xi and eta are Numba functions (the regressor runs in the compiled loop)."""
         return is_compiled(self.xi) and is_compiled(self.eta)
 
+    def plain_functions(self) -> list[str]:
+        """Names of the designer functions that are plain Python."""
+        return [name for name, fn in (("xi", self.xi), ("eta", self.eta)) if not is_compiled(fn)]
+
     @property
     def n_learned(self) -> int:  # type: ignore[override]
         n = self.n_channels

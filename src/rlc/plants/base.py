@@ -1,8 +1,9 @@
 """The plant interface: what the simulator integrates.
 
 A plant is *truth*: ``ẋ = dynamics(t, x, u)``. It offers a NumPy implementation (used by the reference loop,
-SciPy cross-checks and tests) and a compiled kernel ``kernel_dynamics(t, x, u, params, dx)`` with its parameter
-vector ``kernel_params()``, used by the compiled simulation loop.
+SciPy cross-checks and tests), :meth:`Plant.advance` (one sampling period under a zero-order hold: RK4 of the
+dynamics, or an engine's own stepping), and — when ``compiled`` — a kernel ``kernel_dynamics(t, x, u, params,
+dx)`` with its parameter vector ``kernel_params()``, used by the compiled simulation loop.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ class Plant(abc.ABC):
     order: int
     n_channels: int
     kernel_dynamics: Callable[..., None]
+    compiled: bool = True
 
     @property
     def state_dim(self) -> int:
@@ -48,3 +50,17 @@ class Plant(abc.ABC):
     @abc.abstractmethod
     def dynamics(self, t: float, x: np.ndarray, u: np.ndarray, iteration: int = 0) -> np.ndarray:
         """``ẋ`` in NumPy, shape (state_dim,), from ``x`` (state_dim,) and ``u`` (n_channels,)."""
+
+    def advance(self, t: float, x: np.ndarray, u: np.ndarray, *, sample_period: float, substeps: int,
+                iteration: int = 0) -> np.ndarray:
+        """The state one sampling period later with ``u`` held: ``substeps`` classical RK4 steps of
+        :meth:`dynamics`. Plants with an engine of their own (MuJoCo) override this."""
+        h = sample_period / substeps
+        for sub in range(substeps):
+            ts = t + sub * h
+            k1 = self.dynamics(ts, x, u, iteration)
+            k2 = self.dynamics(ts + 0.5 * h, x + 0.5 * h * k1, u, iteration)
+            k3 = self.dynamics(ts + 0.5 * h, x + 0.5 * h * k2, u, iteration)
+            k4 = self.dynamics(ts + h, x + h * k3, u, iteration)
+            x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return x

@@ -1,6 +1,7 @@
 """Plain-Python reference loop with the compiled loop's semantics (ZOH, RK4 sub-steps, memory update).
 
-It integrates the plant's NumPy ``dynamics`` and drives :class:`rlc.control.base.OnlineController` one sample
+It advances the plant with :meth:`rlc.plants.base.Plant.advance` (RK4 of its NumPy dynamics, or an engine such
+as MuJoCo) and drives :class:`rlc.control.base.OnlineController` one sample
 at a time — the same path an external engine or a robot driver uses — so comparing it with the compiled loop
 checks the loop itself (indexing, hold, integration, period closing), not just the law.
 """
@@ -12,15 +13,6 @@ import numpy as np
 from rlc.control.base import OnlineController
 from rlc.plants.base import Plant
 from rlc.sim.loop import STATUS_INPUT, STATUS_OK, STATUS_STATE
-
-
-def rk4_step(plant: Plant, t: float, x: np.ndarray, u: np.ndarray, h: float, iteration: int = 0) -> np.ndarray:
-    """One classical RK4 step of ``ẋ = f(t, x, u)`` with ``u`` held, step ``h`` in s."""
-    k1 = plant.dynamics(t, x, u, iteration)
-    k2 = plant.dynamics(t + 0.5 * h, x + 0.5 * h * k1, u, iteration)
-    k3 = plant.dynamics(t + 0.5 * h, x + 0.5 * h * k2, u, iteration)
-    k4 = plant.dynamics(t + h, x + h * k3, u, iteration)
-    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def reference_period(
@@ -41,7 +33,6 @@ def reference_period(
 ) -> tuple[int, int]:
     """One period, same arguments and outputs as the compiled loop (see :mod:`rlc.sim.loop`)."""
     n_samples = controller.n_samples
-    h = sample_period / substeps
     x = np.array(x0, dtype=float)
     controller.begin_period()
     for k in range(n_samples):
@@ -53,8 +44,7 @@ def reference_period(
             return STATUS_INPUT, k
         u = np.clip(u, -controller.torque_limit, controller.torque_limit)
         u_log[k] = u
-        for sub in range(substeps):
-            x = rk4_step(plant, t + sub * h, x, u, h, iteration)
+        x = plant.advance(t, x, u, sample_period=sample_period, substeps=substeps, iteration=iteration)
         if not np.all(np.abs(x) <= state_limit):
             x_log[k + 1] = x
             return STATUS_STATE, k + 1

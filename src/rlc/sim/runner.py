@@ -201,16 +201,18 @@ def simulate(
         raise InvalidParameterError(f"unknown mode {mode!r}; choose one of {sorted(MODE_CATEGORY)}")
     if engine not in ENGINES:
         raise InvalidParameterError(f"unknown engine {engine!r}; choose one of {ENGINES}")
-    if engine == "compiled" and not (getattr(plant, "compiled", True) and getattr(partition, "compiled", True)):
-        plain = [*getattr(plant, "plain_functions", list)(), *(["xi/eta"] if not getattr(partition, "compiled", True)
-                                                              else [])]
+    if engine == "compiled" and not (plant.compiled and getattr(partition, "compiled", True)):
+        engine = "reference"
+        plain = [*getattr(plant, "plain_functions", list)(), *getattr(partition, "plain_functions", list)()]
+    else:
+        plain = []
+    if plain:
         warnings.warn(
             f"{', '.join(plain)} {'is' if len(plain) == 1 else 'are'} plain Python: this run uses the Python "
             f"reference loop, about 300 times slower than the compiled one. Decorate the system's functions with "
             f"@numba.njit (NumPy arrays in and out) to run in the compiled loop.",
             SlowPathWarning, stacklevel=2,
         )
-        engine = "reference"
     if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) or iterations < 1:
         raise InvalidParameterError(f"iterations must be an integer >= 1, got {iterations!r}")
     if keep_every < 0:

@@ -1,0 +1,1 @@
+"""Serial arms from URDF (Pinocchio) and from the paper's parameters, and their MuJoCo models."""
