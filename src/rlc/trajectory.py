@@ -14,6 +14,7 @@ condition that fails.
 from __future__ import annotations
 
 import abc
+import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -276,6 +277,20 @@ def require_category(trajectory: Trajectory, *, mode: str, order: int) -> Trajec
             f"mode {mode!r} needs a category {roman} trajectory: {result.reasons[needed]}"
         )
     return result
+
+
+def reference_samples(trajectory: Trajectory, times: np.ndarray, order: int) -> np.ndarray:
+    """``[x̄_d, x_d^{(m)}]`` at ``times``: the controller's reference, shape (T, (m + 1) n)."""
+    return np.ascontiguousarray(np.concatenate(list(trajectory.derivatives(times, order)), axis=-1))
+
+
+def fingerprint(reference: np.ndarray, sample_period: float, n_learned: int) -> str:
+    """Hash of one period's reference samples, the sampling period and the memory width: a learning memory
+    continues only a task with the same fingerprint."""
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(np.round(reference, 12)).tobytes())
+    digest.update(np.array([sample_period, n_learned], dtype=float).tobytes())
+    return digest.hexdigest()[:16]
 
 
 def check_channels(trajectory: Trajectory, n_channels: int) -> None:

@@ -19,14 +19,18 @@ per-period work array (8,) zeroed at each period start, ``u`` the output (n,).
 from __future__ import annotations
 
 import abc
+import json
 from collections.abc import Callable
+from pathlib import Path
 from typing import ClassVar
 
 import numba as nb
 import numpy as np
 
+from rlc.atomic import atomic_path
 from rlc.errors import InvalidParameterError, ShapeError
 from rlc.partitions.base import Partition
+from rlc.trajectory import Trajectory, fingerprint, reference_samples
 from rlc.validation import finite_array
 
 SCRATCH_SIZE = 8
@@ -90,6 +94,24 @@ class OnlineController:
         Initial memory (continue learning); the law's initial memory by default. Copied.
     torque_limit : ndarray, shape (n,), optional
         Actuator limit the law may take into account (``limit_known``); none by default.
+    limit_known : bool
+        Whether the law may use the limit (learning laws skip saturated samples).
+    trajectory : Trajectory, optional
+        The task; its reference is sampled once, so :meth:`step` needs only ``(t, x)``. Without it, pass the
+        reference to :meth:`step` and :meth:`end_period`.
+
+    Examples
+    --------
+    A robot driver's loop (repetitive mode: the same calls, period after period)::
+
+        controller = OnlineController(RLCGains(), partition, n_samples=N, sample_period=Ts, trajectory=task)
+        for period in range(P):
+            controller.begin_period()
+            for k in range(N):
+                u = controller.step(k * Ts, read_state())   # once per sample
+                apply_torque(u)                             # held until the next sample
+            controller.end_period(read_state())
+        controller.save("memory.npz")                       # and OnlineController.load next session
     """
 
     def __init__(
@@ -102,6 +124,7 @@ class OnlineController:
         memory: np.ndarray | None = None,
         torque_limit: np.ndarray | None = None,
         limit_known: bool = False,
+        trajectory: Trajectory | None = None,
     ) -> None:
         if n_samples < 1:
             raise InvalidParameterError(f"n_samples must be >= 1, got {n_samples}")
@@ -131,6 +154,10 @@ class OnlineController:
         self._scratch = np.zeros(SCRATCH_SIZE)
         self._has_prev = False
         self._next_sample = 0
+        self.reference = None
+        if trajectory is not None:
+            times = np.arange(self.n_samples + 1) * self.sample_period
+            self.reference = reference_samples(trajectory, times, partition.order)
 
     def begin_period(self) -> None:
         """Start a trial (or period): the next :meth:`step` is sample 0."""
@@ -145,7 +172,7 @@ class OnlineController:
                    self._coefficients, out)
         return out
 
-    def step(self, t: float, x: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    def step(self, t: float, x: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
         """Control input for the next sample of the period.
 
         Parameters
@@ -154,8 +181,8 @@ class OnlineController:
             Time, s.
         x : ndarray, shape (m n,)
             Measured state.
-        reference : ndarray, shape ((m + 1) n,)
-            Desired ``[x̄_d, x_d^{(m)}]`` at this sample.
+        reference : ndarray, shape ((m + 1) n,), optional
+            Desired ``[x̄_d, x_d^{(m)}]`` at this sample; from the controller's trajectory if omitted.
 
         Returns
         -------
@@ -166,7 +193,7 @@ class OnlineController:
         if k >= self.n_samples:
             raise InvalidParameterError(f"period has {self.n_samples} samples; call end_period() first")
         x = np.ascontiguousarray(x, dtype=float)
-        reference = np.ascontiguousarray(reference, dtype=float)
+        reference = self._reference_at(k, reference)
         sigma = self._sigma
         sigma_into(x, reference, self._coefficients, sigma)
         self.partition.kernel_regressor(float(t), x, self._partition_params, self._a)
@@ -178,12 +205,41 @@ class OnlineController:
         self._next_sample = k + 1
         return u
 
-    def end_period(self, x_end: np.ndarray, reference_end: np.ndarray) -> None:
+    def _reference_at(self, k: int, reference: np.ndarray | None) -> np.ndarray:
+        if reference is not None:
+            return np.ascontiguousarray(reference, dtype=float)
+        if self.reference is None:
+            raise InvalidParameterError("no trajectory was given to the controller: pass the reference")
+        return self.reference[k]
+
+    def end_period(self, x_end: np.ndarray, reference_end: np.ndarray | None = None) -> None:
         """Close the period with the state at ``t = T_f`` (laws that learn from the next sample use it)."""
         x_end = np.ascontiguousarray(x_end, dtype=float)
-        reference_end = np.ascontiguousarray(reference_end, dtype=float)
+        reference_end = self._reference_at(self.n_samples, reference_end)
         self.spec.kernel_finish(self.n_samples, self.sigma(x_end, reference_end), x_end, reference_end,
                                 self._a_prev, self._has_prev, self.memory, self._params, self.limit_known,
                                 self._scratch)
         self.spec.after_period(self.memory, sample_period=self.sample_period)
         self.begin_period()
+
+    def _identity(self) -> dict[str, object]:
+        reference = self.reference if self.reference is not None else np.zeros((1, 1))
+        return {"law": self.spec.name, "n_samples": self.n_samples, "sample_period": self.sample_period,
+                "shape": list(self.memory.shape), "task": fingerprint(reference, self.sample_period, self.memory.shape[1])}
+
+    def save(self, path: str | Path) -> None:
+        """Save the learning memory (atomically) with what it belongs to: law, sampling, shape, task."""
+        with atomic_path(path) as temporary, open(temporary, "wb") as stream:
+            np.savez(stream, memory=self.memory, identity=json.dumps(self._identity()))
+
+    def load(self, path: str | Path) -> None:
+        """Continue from a memory saved by :meth:`save`; refuses one of another law, sampling, shape or task."""
+        with np.load(path, allow_pickle=False) as saved:
+            identity = json.loads(str(saved["identity"]))
+            memory = saved["memory"]
+        mine = self._identity()
+        for key in ("law", "n_samples", "sample_period", "shape", "task"):
+            if identity[key] != mine[key]:
+                raise ShapeError(f"{path}: the saved memory's {key} is {identity[key]!r}, this controller's is "
+                                 f"{mine[key]!r}")
+        self.memory[...] = memory

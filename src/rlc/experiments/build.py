@@ -69,6 +69,8 @@ def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
         trajectory = build_trajectory(case)
     if case.plant.kind == "normal_form":
         plant, partition, truth, controller = _normal_form(prefix, case, surface, trajectory)
+    elif case.plant.kind == "serial":
+        plant, partition, truth, controller = _serial(prefix, case, surface, trajectory)
     else:
         plant, partition, truth, controller = _two_link(prefix, case, surface, trajectory, seed)
     with _at(f"{prefix}.trajectory"):
@@ -133,11 +135,16 @@ def _normal_form(prefix: str, case: CaseConfig, surface: SlidingSurface, traject
     if any(d.torque_amplitude):
         raise ConfigError(f"{prefix}.disturbance.torque_amplitude",
                           "a normal-form system carries its disturbance in its own d")
-    if case.controller.kind in ("computed_torque", "adaptive"):
-        raise ConfigError(f"{prefix}.controller.kind", f"{case.controller.kind!r} is built for the two-link arm")
     with _at(f"{prefix}.controller"):
         controller = build_controller(case, None, partition)
     return system.plant(), partition, system.truth(partition, trajectory), controller
+
+
+def _serial(prefix: str, case: CaseConfig, surface: SlidingSurface, trajectory: Trajectory):
+    from rlc.experiments.serial import build_serial
+
+    return build_serial(prefix, case, surface, trajectory, at=_at, controller=lambda partition: build_controller(
+        case, None, partition))
 
 
 def _two_link(prefix: str, case: CaseConfig, surface: SlidingSurface, trajectory: Trajectory, seed: int):
@@ -150,7 +157,7 @@ def _two_link(prefix: str, case: CaseConfig, surface: SlidingSurface, trajectory
             disturbance=TorqueDisturbance(d.torque_amplitude, d.torque_frequency_hz, d.torque_repeatable, seed),
         )
     with _at(f"{prefix}.partition"):
-        lam = None if case.partition.lambda_max == "model" else case.partition.lambda_max
+        lam = None if case.partition.lambda_max == "model" else tuple(case.partition.lambda_max)
         partition = TwoLinkPartition.from_model(
             parameters, c1=surface.coefficients[0], lambda_max=lam,
             extra_disturbance=case.partition.extra_disturbance_bound,
@@ -178,6 +185,8 @@ def build_controller(case: CaseConfig, parameters: TwoLinkParameters | None, par
         defaults = ILCGains()
         return ILCGains(defaults.kp if c.kp is None else c.kp, defaults.kd if c.kd is None else c.kd,
                         c.learn_p, c.learn_d, c.q_filter_hz)
+    if parameters is None:
+        raise ConfigError("kind", f"{c.kind!r} is built for the two-link arm")
     nominal = _nominal(parameters, c.model_error)
     if c.kind == "computed_torque":
         defaults = TwoLinkComputedTorque()

@@ -19,7 +19,8 @@ from rlc.experiments.build import CaseSetup, build_case
 from rlc.experiments.plots import plot_results
 from rlc.experiments.report import write_report
 from rlc.experiments.schema import CaseConfig, ConfigError, ExperimentConfig
-from rlc.experiments.storage import CaseMeta, read_case, trajectory_fingerprint, write_case
+from rlc.experiments.storage import CaseMeta, read_case, write_case
+from rlc.trajectory import fingerprint, reference_samples
 from rlc.sim.results import RunResult
 from rlc.sim.runner import RunInterrupted, simulate
 
@@ -60,8 +61,8 @@ def validate(config: ExperimentConfig) -> dict[str, CaseSetup]:
 
 def _fingerprint(setup: CaseSetup) -> str:
     times = np.arange(setup.n_samples + 1) * setup.options.sample_period
-    desired = setup.trajectory.state(times, setup.plant.order)
-    return trajectory_fingerprint(desired, setup.options.sample_period, setup.partition.n_learned)
+    reference = reference_samples(setup.trajectory, times, setup.plant.order)
+    return fingerprint(reference, setup.options.sample_period, setup.partition.n_learned)
 
 
 def load_resume(resume_dir: Path, name: str, setup: CaseSetup) -> Resume:

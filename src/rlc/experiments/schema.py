@@ -65,22 +65,32 @@ class PlantConfig(_Section):
     """The plant: its nominal parameters (what the designer believes) and, in ``true_scale``, factors applied to
     the truth only (a model mismatch no controller knows, e.g. ``true_scale = { m2 = 1.5 }``)."""
 
-    kind: Literal["two_link", "normal_form"] = "two_link"
+    kind: Literal["two_link", "normal_form", "serial"] = "two_link"
     friction: Literal["paper", "stribeck"] = "paper"
     parameters: TwoLinkParametersConfig = TwoLinkParametersConfig()
     true_scale: dict[str, float] = Field(default_factory=dict)
     system: str | None = Field(None, description="normal_form: 'package.module:attribute' or 'file.py:attribute'")
+    robot: str | None = Field(None, description="serial: 'panda', 'ur5', 'double_pendulum' or a URDF path")
+    lock: list[str] | None = Field(None, description="serial: joints to lock (default: the robot's)")
+    engine: Literal["mujoco", "pinocchio"] = Field("mujoco", description="serial: the simulating engine")
+    integrator: Literal["RK4", "Euler", "implicit", "implicitfast"] = "implicitfast"
+    joint_damping: float | list[float] = Field(0.0, description="serial: viscous joint friction, N·m·s/rad")
+    joint_frictionloss: float | list[float] = Field(0.0, description="serial: dry joint friction, N·m")
+    joint_armature: float | list[float] = Field(0.0, description="serial, MuJoCo only: rotor inertia, kg·m²")
 
     @model_validator(mode="after")
     def _kind_keys(self) -> "PlantConfig":
-        if self.kind == "normal_form":
-            if self.system is None:
-                raise ValueError("kind 'normal_form' needs system = 'module:attribute' (or 'file.py:attribute')")
-            foreign = sorted(self.model_fields_set & {"friction", "parameters", "true_scale"})
-            if foreign:
-                raise ValueError(f"{foreign[0]!r} belongs to kind 'two_link'; a normal-form system carries its own truth")
-        elif self.system is not None:
-            raise ValueError("'system' belongs to kind 'normal_form'")
+        own = {"two_link": {"friction", "parameters", "true_scale"}, "normal_form": {"system"},
+               "serial": {"robot", "lock", "engine", "integrator", "joint_damping", "joint_frictionloss",
+                          "joint_armature"}}
+        foreign = sorted(self.model_fields_set - own[self.kind] - {"kind"})
+        if foreign:
+            owner = next(kind for kind, keys in own.items() if foreign[0] in keys)
+            raise ValueError(f"{foreign[0]!r} belongs to plant kind {owner!r}, not {self.kind!r}")
+        if self.kind == "normal_form" and self.system is None:
+            raise ValueError("kind 'normal_form' needs system = 'module:attribute' (or 'file.py:attribute')")
+        if self.kind == "serial" and self.robot is None:
+            raise ValueError("kind 'serial' needs robot = 'panda', 'ur5', 'double_pendulum' or a URDF path")
         return self
 
     @field_validator("true_scale")
@@ -100,15 +110,17 @@ class PartitionConfig(_Section):
     c1: float = Field(2.0, allow_inf_nan=False, description="sliding-surface coefficient, 1/s (Hurwitz: > 0)")
     coefficients: list[float] | None = Field(
         None, description="(c_1, ..., c_{m-1}) for a system of order m (replaces c1); Hurwitz")
-    lambda_max: Pair | Literal["model"] = Field(
+    lambda_max: list[float] | Literal["model"] = Field(
         "model", description="(λ1, λ2) bounds on ‖∂M/∂q_l‖, kg·m²/rad, or 'model' to compute them"
     )
     extra_disturbance_bound: Pair = Field((0.0, 0.0), description="added to |d_j| ≤ f_s − f_c, N·m")
+    torque_bound: float | list[float] = Field(1.0, description="serial: bound on the unmodelled torque per joint, N·m")
+    safety: float = Field(1.2, gt=0.0, allow_inf_nan=False, description="serial: factor on the sampled ‖∂M/∂q_l‖")
 
     @field_validator("lambda_max", "extra_disturbance_bound")
     @classmethod
-    def _non_negative(cls, value: Pair | str) -> Pair | str:
-        if isinstance(value, tuple) and (min(value) < 0.0 or not all(map(math.isfinite, value))):
+    def _non_negative(cls, value: Pair | list[float] | str) -> Pair | list[float] | str:
+        if isinstance(value, (tuple, list)) and value and (min(value) < 0.0 or not all(map(math.isfinite, value))):
             raise ValueError(f"entries must be finite and >= 0, got {list(value)}")
         return value
 

@@ -22,7 +22,6 @@ Every dataset has a ``units`` attribute. MATLAB's ``h5read`` returns the arrays 
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,15 +40,6 @@ UNITS = {
 METRIC_UNITS = {"iteration": "1", "max_abs_e": "rad", "rms_sigma": "rad/s", "max_abs_u": "N·m",
                 "E": "(units of γ)²·s", "dE": "(units of γ)²·s", "dE_bound": "(units of γ)²·s",
                 "chattering": "N·m/s"}
-
-
-def trajectory_fingerprint(x_desired: np.ndarray, sample_period: float, n_learned: int) -> str:
-    """Hash of the desired samples of one period, the sampling period and the memory width: a saved memory
-    can continue only a run with the same fingerprint."""
-    digest = hashlib.sha256()
-    digest.update(np.ascontiguousarray(np.round(x_desired, 12)).tobytes())
-    digest.update(np.array([sample_period, n_learned], dtype=float).tobytes())
-    return digest.hexdigest()[:16]
 
 
 def metrics_csv(result: RunResult) -> str:

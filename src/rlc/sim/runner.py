@@ -28,7 +28,7 @@ from rlc.plants.base import Plant
 from rlc.sim.loop import STATUS_INPUT, STATUS_OK, period_loop
 from rlc.sim.reference import reference_period
 from rlc.sim.results import RunResult, Trial
-from rlc.trajectory import MODE_CATEGORY, Trajectory, check_channels, require_category
+from rlc.trajectory import MODE_CATEGORY, Trajectory, check_channels, reference_samples, require_category
 from rlc.validation import finite_array, finite_scalar, positive_scalar
 
 ENGINES = ("compiled", "reference")
@@ -234,7 +234,7 @@ def simulate(
                               torque_limit=limits, limit_known=options.limit_known)
 
     sample_times = np.arange(n_samples + 1) * ts
-    reference_fixed = _reference(trajectory, sample_times, plant.order)
+    reference_fixed = reference_samples(trajectory, sample_times, plant.order)
     evaluate = truth is not None and isinstance(spec, RLCGains)
     gamma = truth.gamma(sample_times[:-1]) if evaluate else None
     loop = period_loop(plant, partition, spec) if engine == "compiled" else None
@@ -263,7 +263,7 @@ def simulate(
     try:
         for i in range(first, first + iterations):
             t0 = i * period if mode == "repetitive" else 0.0
-            reference = _reference(trajectory, t0 + sample_times, plant.order) if mode == "repetitive" \
+            reference = reference_samples(trajectory, t0 + sample_times, plant.order) if mode == "repetitive" \
                 else reference_fixed
             x0 = reference_fixed[0, :nx] + initial_error(i) if mode == "reset" else state
             x0 = np.ascontiguousarray(x0, dtype=float)
@@ -315,11 +315,6 @@ def simulate(
             result=finished(),
         ) from None
     return finished()
-
-
-def _reference(trajectory: Trajectory, times: np.ndarray, order: int) -> np.ndarray:
-    """``[x̄_d, x_d^{(m)}]`` at ``times``, shape (T, (m + 1) n)."""
-    return np.ascontiguousarray(np.concatenate(list(trajectory.derivatives(times, order)), axis=-1))
 
 
 def _iteration_metrics(
