@@ -189,7 +189,7 @@ BAD_CONFIGS = [
     ("[trajectory]\namplitude_deg = [10.0]\noffset_rad = [0.0]", "cases.main.trajectory: trajectory has 1 channels, the plant has 2"),
     ('[plant]\nkind = "normal_form"', "cases.main.plant: Value error, kind 'normal_form' needs system"),
     ('[plant]\nkind = "normal_form"\nsystem = "rlc.systems.nothing:system"', "cases.main.plant.system: cannot import"),
-    ('[plant]\nsystem = "rlc.systems.motor_link:system"', "cases.main.plant: Value error, 'system' belongs to kind 'normal_form'"),
+    ('[plant]\nsystem = "rlc.systems.motor_link:system"', "cases.main.plant: Value error, 'system' belongs to plant kind 'normal_form', not 'two_link'"),
     ("[trajectory]\nduration_s = 0.0", "cases.main.trajectory.duration_s"),
     ('[trajectory]\nkind = "fourier"', "cases.main.trajectory: kind 'fourier' needs cosine_rad and sine_rad"),
     ("[disturbance]\ninitial_state_error = [0.0, 0.0]", "cases.main.disturbance.initial_state_error"),
@@ -279,3 +279,14 @@ def test_ctrl_c_on_the_real_command(tmp_path):
     assert 0 < completed < 100000
     assert len(read_metrics(tmp_path / "out" / "main" / "metrics.csv")["iteration"]) == completed
     assert os.path.exists(tmp_path / "out" / "report.md")
+
+
+@pytest.mark.parametrize("example", ["minimal", "motor_link", "coupled_stage", "panda_mujoco"])
+def test_resolved_configs_of_the_examples_load_again_unchanged(tmp_path, example):
+    first = CliRunner().invoke(app, ["config", "show", f"examples/{example}.toml"])
+    assert first.exit_code == 0, first.output
+    resolved = tmp_path / "resolved.toml"
+    resolved.write_text(first.output)
+    second = CliRunner().invoke(app, ["config", "show", str(resolved)])
+    assert second.exit_code == 0, second.output
+    assert second.output == first.output

@@ -109,6 +109,9 @@ def test_compare_command_writes_table_figure_and_report(tmp_path):
     assert "| disturbed | ilc |" in report and "figures/comparison.png" in report
     assert "Robust control alone does not improve over iterations (holds)" in report
     assert (tmp_path / "out" / "figures" / "comparison.png").stat().st_size > 10_000
+    (tmp_path / "out" / "report.md").unlink()
+    assert CliRunner().invoke(app, ["plot", str(tmp_path / "out")]).exit_code == 0
+    assert (tmp_path / "out" / "report.md").read_text() == report  # redrawn as a comparison
 
 
 @pytest.mark.parametrize(("text", "expected"), [

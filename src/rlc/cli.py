@@ -129,7 +129,8 @@ def compare(
 
 @app.command()
 def plot(directory: Path = typer.Argument(..., help="An output folder of `rlc run`.")) -> None:
-    """Redraw the figures and the report of saved results, without simulating."""
+    """Redraw the figures and the report of saved results (an experiment or a comparison), without simulating."""
+    from rlc.experiments.compare import saved_comparison, write_comparison
     from rlc.experiments.execute import finish
 
     config_file = directory / "config.toml"
@@ -140,7 +141,11 @@ def plot(directory: Path = typer.Argument(..., help="An output folder of `rlc ru
         names = [name for name in tomllib.load(stream).get("cases", {}) if (directory / name / "trials.h5").exists()]
     if not names:
         raise _fail(f"{directory}: no saved case (no <case>/trials.h5)")
-    finish(directory, names, experiment)
+    comparison = saved_comparison(directory, experiment)
+    if comparison is not None:
+        write_comparison(directory, comparison)
+    else:
+        finish(directory, names, experiment)
     console.print(f"figures in {directory / 'figures'}/, report {directory / 'report.md'}", highlight=False)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import csv
 import io
+import json
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -233,9 +234,20 @@ def claims(rows: list[dict[str, Any]]) -> list[str]:
     return out
 
 
+def saved_comparison(out_dir: str | Path, config: ExperimentConfig) -> Comparison | None:
+    """The comparison saved in ``out_dir`` by :func:`write_comparison`, or None if it holds an experiment."""
+    path = Path(out_dir) / "comparison.json"
+    if not path.exists():
+        return None
+    names = json.loads(path.read_text(encoding="utf-8"))
+    return Comparison(config, tuple(names["scenarios"]), tuple(names["controllers"]))
+
+
 def write_comparison(out_dir: str | Path, comparison: Comparison) -> Path:
-    """``comparison.csv``, ``figures/comparison.png`` and ``report.md`` from the saved cases."""
+    """``comparison.csv``, ``comparison.json``, ``figures/comparison.png`` and ``report.md`` from the saved cases."""
     out_dir = Path(out_dir)
+    write_text(out_dir / "comparison.json", json.dumps(
+        {"scenarios": list(comparison.scenarios), "controllers": list(comparison.controllers)}, indent=2) + "\n")
     rows = summarise(out_dir, comparison)
     write_text(out_dir / "comparison.csv", table_csv(rows))
     (out_dir / "figures").mkdir(parents=True, exist_ok=True)

@@ -61,6 +61,14 @@ class TwoLinkParametersConfig(_Section):
     gravity: float = Field(9.81, ge=0.0, allow_inf_nan=False)
 
 
+PLANT_KEYS = {
+    "two_link": {"friction", "parameters", "true_scale"},
+    "normal_form": {"system"},
+    "serial": {"robot", "lock", "engine", "integrator", "joint_damping", "joint_frictionloss", "joint_armature"},
+}
+"""The keys each plant kind takes (besides ``kind``)."""
+
+
 class PlantConfig(_Section):
     """The plant: its nominal parameters (what the designer believes) and, in ``true_scale``, factors applied to
     the truth only (a model mismatch no controller knows, e.g. ``true_scale = { m2 = 1.5 }``)."""
@@ -80,9 +88,7 @@ class PlantConfig(_Section):
 
     @model_validator(mode="after")
     def _kind_keys(self) -> "PlantConfig":
-        own = {"two_link": {"friction", "parameters", "true_scale"}, "normal_form": {"system"},
-               "serial": {"robot", "lock", "engine", "integrator", "joint_damping", "joint_frictionloss",
-                          "joint_armature"}}
+        own = PLANT_KEYS
         foreign = sorted(self.model_fields_set - own[self.kind] - {"kind"})
         if foreign:
             owner = next(kind for kind, keys in own.items() if foreign[0] in keys)
@@ -92,6 +98,11 @@ class PlantConfig(_Section):
         if self.kind == "serial" and self.robot is None:
             raise ValueError("kind 'serial' needs robot = 'panda', 'ur5', 'double_pendulum' or a URDF path")
         return self
+
+    def resolved(self) -> dict[str, Any]:
+        """Only the keys of this kind, for the resolved TOML."""
+        data = self.model_dump(mode="json")
+        return {key: value for key, value in data.items() if key == "kind" or key in PLANT_KEYS[self.kind]}
 
     @field_validator("true_scale")
     @classmethod
@@ -255,7 +266,8 @@ class ExperimentConfig(_Section):
             "name": self.name,
             "description": self.description,
             "seed": self.seed,
-            "cases": {name: _plain({**case.model_dump(mode="json"), "controller": case.controller.resolved()})
+            "cases": {name: _plain({**case.model_dump(mode="json"), "plant": case.plant.resolved(),
+                                    "controller": case.controller.resolved()})
                       for name, case in self.cases.items()},
         }
         return tomli_w.dumps(data)
