@@ -52,11 +52,6 @@ class Trajectory(abc.ABC):
             ``out[j]`` is the j-th time derivative, in rad/s^j (or the channel's unit per s^j).
         """
 
-    def state(self, t: np.ndarray, order: int) -> np.ndarray:
-        """Desired state ``x̄_d = [x_d, ..., x_d^{(order-1)}]`` stacked per time, shape (T, order * n)."""
-        d = self.derivatives(np.asarray(t, dtype=float), order - 1)
-        return np.concatenate(list(d), axis=-1)
-
 
 def _sine_cubed_derivatives(s: np.ndarray, c: np.ndarray, w: float, order: int) -> list[np.ndarray]:
     """Derivatives 0..order (≤ 4) of ``sin³(w t)`` from ``s = sin(w t)``, ``c = cos(w t)``."""
