@@ -127,10 +127,12 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
 def plot_summary(cases: dict[str, dict], folder: Path) -> Path:
     """All cases on one page: the worst joint's max error against iteration."""
     figure, axis = plt.subplots(figsize=(8, 4.5))
-    for case, data in cases.items():
+    styles = ("-", "--", ":", "-.")
+    for index, (case, data) in enumerate(cases.items()):
         m = data["metrics"]
         if len(m["iteration"]):
-            axis.semilogy(m["iteration"], m["max_abs_e"].max(axis=1), label=case, linewidth=1.3)
+            axis.semilogy(m["iteration"], m["max_abs_e"].max(axis=1), styles[index % len(styles)], label=case,
+                          linewidth=1.3)
     epsilons = {data["attrs"]["epsilon_rad"] for data in cases.values()}
     for epsilon in epsilons:
         axis.axhline(epsilon, color="k", linestyle="--", linewidth=0.9)

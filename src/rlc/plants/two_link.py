@@ -176,9 +176,12 @@ def two_link_dynamics(t, x, u, params, dx):  # pragma: no cover - compiled
     m22 = params[_B3]
     h = params[_B4] * s2
     c12 = math.cos(q1 + q2)
-    omega_t = params[_TAU_OMEGA] * t
-    tau1 = params[_TAU_A1] * math.sin(omega_t + params[_TAU_PHI1])
-    tau2 = params[_TAU_A2] * math.sin(omega_t + params[_TAU_PHI2])
+    tau1 = 0.0
+    tau2 = 0.0
+    if params[_TAU_A1] != 0.0 or params[_TAU_A2] != 0.0:
+        omega_t = params[_TAU_OMEGA] * t
+        tau1 = params[_TAU_A1] * math.sin(omega_t + params[_TAU_PHI1])
+        tau2 = params[_TAU_A2] * math.sin(omega_t + params[_TAU_PHI2])
     rhs1 = u[0] + tau1 + h * (2.0 * w1 * w2 + w2 * w2) - params[_B5] * math.cos(q1) - params[_B6] * c12
     rhs2 = u[1] + tau2 - h * w1 * w1 - params[_B6] * c12
     spread = params[_FS] - params[_FC]
