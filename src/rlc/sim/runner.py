@@ -228,19 +228,18 @@ def simulate(
     initial_error = _initial_error_source(initial_state_error, start_iteration, iterations, nx)
     if initial_state is not None:
         initial_state = finite_array("initial_state", initial_state, shape=(nx,))
-    spec = controller
     limits = options.torque_limits(n)
-    online = OnlineController(spec, partition, n_samples=n_samples, sample_period=ts, memory=memory,
+    online = OnlineController(controller, partition, n_samples=n_samples, sample_period=ts, memory=memory,
                               torque_limit=limits, limit_known=options.limit_known)
 
     sample_times = np.arange(n_samples + 1) * ts
     reference_fixed = reference_samples(trajectory, sample_times, plant.order)
-    evaluate = truth is not None and isinstance(spec, RLCGains)
+    evaluate = truth is not None and isinstance(controller, RLCGains)
     gamma = truth.gamma(sample_times[:-1]) if evaluate else None
-    loop = period_loop(plant, partition, spec) if engine == "compiled" else None
+    loop = period_loop(plant, partition, controller) if engine == "compiled" else None
     partition_params = partition.kernel_params()
     coefficients = partition.surface.full_coefficients()
-    controller_params = spec.kernel_params(sample_period=ts)
+    controller_params = controller.kernel_params(sample_period=ts)
 
     result = RunResult(mode=mode, sample_period=ts)
     rows: dict[str, list] = {"iteration": [], "max_abs_e": [], "rms_sigma": [], "max_abs_u": [], "chattering": []}
@@ -275,7 +274,7 @@ def simulate(
                     options.state_limit, options.input_limit, x_log, u_log, sigma_log,
                 )
                 if status == STATUS_OK:
-                    spec.after_period(online.memory, sample_period=ts)
+                    controller.after_period(online.memory, sample_period=ts)
             else:
                 status, sample = reference_period(
                     plant, online, x0=x0, t0=t0, iteration=i, sample_period=ts, substeps=options.substeps,
@@ -294,7 +293,7 @@ def simulate(
                 )
             metrics = _iteration_metrics(i, reference, x_log, u_log, sigma_log, n, ts)
             if evaluate:
-                metrics.update(_evaluation(truth, gamma, memory_before, online.memory, sigma_log, x_log, spec, ts))
+                metrics.update(_evaluation(truth, gamma, memory_before, online.memory, sigma_log, x_log, controller, ts))
             relative = i - first
             if keep_every and (relative == 0 or relative == iterations - 1 or relative % keep_every == 0):
                 result.trials.append(
