@@ -97,7 +97,8 @@ def test_hdf5_layout(small_run):
         assert shapes == {"iteration": (4,), "time": (4, 1001), "x": (4, 1001, 4), "x_desired": (4, 1001, 4),
                           "sigma": (4, 1001, 2), "u": (4, 1000, 2), "memory": (4, 1000, 15),
                           "memory_final": (1000, 15), "final_state": (4,), "gamma_true": (1000, 15)}
-        assert f["u"].attrs["units"] == "N·m" and f["x"].attrs["units"] == "rad, rad/s"
+        assert f["u"].attrs["units"] == "N*m" and f["x"].attrs["units"] == "rad, rad/s"
+        assert all(str(f[name].attrs["units"]).isascii() for name in f if name != "metrics")
         assert set(f["metrics"]) == {"iteration", "max_abs_e", "rms_sigma", "max_abs_u", "E", "dE", "dE_bound",
                                      "chattering"}
         np.testing.assert_array_equal(f["memory"][0], 0.0)  # v_0 = 0

@@ -15,7 +15,7 @@
     /gamma_true       (N, p)        the simulated plant's γ(t) at the samples (when known)
     /metrics/<name>   (I,) or (I, n)  per-iteration metrics, as in metrics.csv
 
-Every dataset has a ``units`` attribute. MATLAB's ``h5read`` returns the arrays with the axes reversed
+Every dataset has a ``units`` attribute (ASCII: ``N*m``, ``rad/s``). MATLAB's ``h5read`` returns the arrays with the axes reversed
 (``x`` as mn × (N+1) × K), as it does for any row-major HDF5 file.
 """
 
@@ -34,12 +34,14 @@ from rlc.atomic import atomic_path, write_text
 from rlc.sim.results import RunResult
 
 UNITS = {
-    "iteration": "1", "time": "s", "x": "rad, rad/s", "x_desired": "rad, rad/s", "sigma": "rad/s", "u": "N·m",
-    "memory": "units of γ", "memory_final": "units of γ", "final_state": "rad, rad/s", "gamma_true": "units of γ",
+    "iteration": "1", "time": "s", "x": "rad, rad/s", "x_desired": "rad, rad/s", "sigma": "rad/s", "u": "N*m",
+    "memory": "units of gamma", "memory_final": "units of gamma", "final_state": "rad, rad/s",
+    "gamma_true": "units of gamma",
 }
-METRIC_UNITS = {"iteration": "1", "max_abs_e": "rad", "rms_sigma": "rad/s", "max_abs_u": "N·m",
-                "E": "(units of γ)²·s", "dE": "(units of γ)²·s", "dE_bound": "(units of γ)²·s",
-                "chattering": "N·m/s"}
+"""Units of each dataset (ASCII, so that every HDF5 reader, MATLAB's h5readatt included, shows them as written)."""
+METRIC_UNITS = {"iteration": "1", "max_abs_e": "rad", "rms_sigma": "rad/s", "max_abs_u": "N*m",
+                "E": "(units of gamma)^2*s", "dE": "(units of gamma)^2*s", "dE_bound": "(units of gamma)^2*s",
+                "chattering": "N*m/s"}
 
 
 def metrics_csv(result: RunResult) -> str:
