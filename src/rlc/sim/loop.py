@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rlc.control.base import SCRATCH_SIZE
+from rlc.control.base import SCRATCH_SIZE, sigma_into
 from rlc.kernels import specialise
 
 STATUS_OK, STATUS_STATE, STATUS_INPUT = 0, 1, 2
@@ -35,7 +35,6 @@ def _period_loop(
     limit (n,), x_log (N+1, nx), u_log (N, n), sigma_log (N+1, n)."""
     nx = x0.shape[0]
     n = u_log.shape[1]
-    order = nx // n
     p = n_learned
     a = np.zeros((n, p))
     a_prev = np.zeros((n, p))
@@ -54,12 +53,9 @@ def _period_loop(
         t = t0 + k * sample_period
         for i in range(nx):
             x_log[k, i] = x[i]
+        sigma_into(x, reference[k], coefficients, sigma)
         for i in range(n):
-            s = 0.0
-            for j in range(order):
-                s += coefficients[j] * (reference[k, j * n + i] - x[j * n + i])
-            sigma[i] = s
-            sigma_log[k, i] = s
+            sigma_log[k, i] = sigma[i]
         if k == n_samples:
             break
         regressor(t, x, partition_params, a)
