@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rlc import (
-    FourierTrajectory, RLCGains, SimulationOptions, SineCubedTrajectory, SlidingSurface, TwoLinkPartition, simulate,
+    FourierTrajectory, Reset, RLCGains, RunStart, SimulationOptions, SineCubedTrajectory, SlidingSurface, TwoLinkPartition, simulate,
 )
 from rlc.trajectory import Trajectory
 from rlc.errors import (
@@ -39,12 +39,12 @@ def test_mismatched_amplitude_and_offset():
 
 def test_memory_with_wrong_shape(paper_plant, paper_partition, paper_trajectory):
     with pytest.raises(ShapeError, match=r"memory must have shape \(1000, 15\)"):
-        _run(paper_plant, paper_partition, paper_trajectory, memory=np.zeros((999, 15)))
+        _run(paper_plant, paper_partition, paper_trajectory, start=RunStart(memory=np.zeros((999, 15))))
 
 
 def test_initial_error_with_wrong_shape(paper_plant, paper_partition, paper_trajectory):
     with pytest.raises(ShapeError, match="initial_state_error"):
-        _run(paper_plant, paper_partition, paper_trajectory, initial_state_error=np.zeros(2))
+        _run(paper_plant, paper_partition, paper_trajectory, mode=Reset(initial_error=np.zeros(2)))
 
 
 def test_nan_gains():
@@ -58,7 +58,7 @@ def test_nan_in_memory_or_trajectory(paper_plant, paper_partition, paper_traject
     memory = np.zeros((1000, 15))
     memory[3, 4] = np.nan
     with pytest.raises(NonFiniteError, match="memory"):
-        _run(paper_plant, paper_partition, paper_trajectory, memory=memory)
+        _run(paper_plant, paper_partition, paper_trajectory, start=RunStart(memory=memory))
     with pytest.raises(NonFiniteError, match="amplitude"):
         SineCubedTrajectory((np.nan, 0.1), (0.0, 0.0))
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from rlc.sim.keep import KEEP_NONE
+
 import os
 import signal
 import subprocess
@@ -68,9 +70,8 @@ def test_metrics_agree_with_the_library(small_run):
     experiment = load(config)
     for name, case in experiment.cases.items():
         setup = build_case(name, case, seed=experiment.seed)
-        direct = simulate(setup.plant, setup.partition, setup.trajectory, controller=setup.controller, mode=case.run.mode,
-                          iterations=case.run.iterations, options=setup.options,
-                          initial_state_error=setup.initial_state_error, truth=setup.truth, keep_every=0)
+        direct = simulate(setup.plant, setup.partition, setup.trajectory, iterations=case.run.iterations,
+                          **{**setup.simulate_kwargs(), "keep": KEEP_NONE})
         saved = read_metrics(out / name / "metrics.csv")
         np.testing.assert_allclose(saved["max_abs_e"], direct.max_abs_e, rtol=1e-15)
         for key in ("rms_sigma", "max_abs_u", "E", "dE", "dE_bound"):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from rlc.sim.keep import KEEP_NONE
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -22,9 +24,8 @@ def run_case(comparison, scenario, controller, iterations=None):
     name = comparison.case(scenario, controller)
     case = comparison.config.cases[name]
     setup = build_case(name, case, seed=comparison.config.seed)
-    result = simulate(setup.plant, setup.partition, setup.trajectory, controller=setup.controller,
-                      mode=case.run.mode, iterations=iterations or case.run.iterations, options=setup.options,
-                      initial_state_error=setup.initial_state_error, keep_every=0)
+    result = simulate(setup.plant, setup.partition, setup.trajectory, iterations=iterations or case.run.iterations,
+                      **{**setup.simulate_kwargs(), "keep": KEEP_NONE, "truth": None})
     return result
 
 
@@ -61,7 +62,7 @@ def test_alignment_copes_with_the_initial_state_error_that_breaks_resetting(comp
 
 def test_feedback_alone_saturates_on_the_fast_trajectory_while_rlc_learns(comparison):
     robust = run_case(comparison, "fast", "robust", 5)
-    limit = comparison.config.cases[comparison.case("fast", "robust")].run.torque_limit
+    limit = comparison.config.cases[comparison.case("fast", "robust")].actuator.torque_limit
     assert np.isclose(robust.metrics["max_abs_u"].max(), max(limit))
     assert np.all(robust.max_abs_e.max(axis=1) > 0.05)
     rlc = run_case(comparison, "fast-known", "rlc", 20).max_abs_e.max(axis=1)

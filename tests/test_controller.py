@@ -6,12 +6,19 @@ import numpy as np
 import pytest
 
 from rlc import OnlineController, RLCGains, TwoLinkPartition
+from rlc.control.base import LawContext
 from rlc.control.rlc import rlc_finish, rlc_step
+from rlc.errors import InvalidParameterError, NonFiniteError, ShapeError
 
-NO_LIMIT = np.full(2, np.inf)
 X = np.zeros(4)
 REF = np.zeros(6)
-from rlc.errors import InvalidParameterError, NonFiniteError, ShapeError
+PARTITION = TwoLinkPartition.paper()
+
+
+def law(gains, memory):
+    """The law's typed parameters and state around ``memory`` (N rows, no known limit, no delay)."""
+    context = LawContext(1e-3, memory.shape[0], np.full(2, np.inf))
+    return gains.kernel_params(context, PARTITION), gains.init_state(memory, PARTITION, context)
 
 
 def _switch(sigma, name, delta):
@@ -32,8 +39,8 @@ def test_control_equals_eq_17(rng, switching):
         l_g, rho = 0.4, 1.7
         u = np.zeros(2)
         before = memory.copy()
-        rlc_step(3, 0.0, X, REF, sigma, a, np.zeros((2, 15)), False, memory, l_g, rho, gains.kernel_params(),
-                 NO_LIMIT, False, np.zeros(8), u)
+        params, state = law(gains, memory)
+        rlc_step(3, 0.0, X, REF, sigma, a, l_g, rho, params, state, u)
         w = 0.5 * 7.0 * a @ a.T @ sigma + (0.5 * rho + 3.0) * sigma + l_g * _switch(sigma, switching, 0.2)
         np.testing.assert_allclose(u, a @ before[3] + w, rtol=1e-13)
         # eq. (12): only the row of this sample changes, by β_ff Aᵀσ
@@ -42,28 +49,25 @@ def test_control_equals_eq_17(rng, switching):
 
 
 def test_shifted_law_learns_row_k_from_sigma_k_plus_1(rng):
-    gains = RLCGains(beta_ff=2.0, learning_law="shifted").kernel_params()
     memory = np.zeros((3, 15))
+    params, state = law(RLCGains(beta_ff=2.0, learning_law="shifted"), memory)
     a0, a1, a2 = (rng.normal(size=(2, 15)) for _ in range(3))
     s0, s1, s2, s_end = (rng.normal(size=2) for _ in range(4))
-    a_prev = np.zeros((2, 15))
     u = np.zeros(2)
-    scratch = np.zeros(8)
-    rlc_step(0, 0.0, X, REF, s0, a0, a_prev, False, memory, 0.1, 0.0, gains, NO_LIMIT, False, scratch, u)
+    rlc_step(0, 0.0, X, REF, s0, a0, 0.1, 0.0, params, state, u)
     np.testing.assert_array_equal(memory, 0.0)  # nothing learned before σ[1] is seen
-    rlc_step(1, 0.0, X, REF, s1, a1, a_prev, True, memory, 0.1, 0.0, gains, NO_LIMIT, False, scratch, u)
-    rlc_step(2, 0.0, X, REF, s2, a2, a_prev, True, memory, 0.1, 0.0, gains, NO_LIMIT, False, scratch, u)
-    rlc_finish(3, s_end, X, REF, a_prev, True, memory, gains, False, scratch)
+    rlc_step(1, 0.0, X, REF, s1, a1, 0.1, 0.0, params, state, u)
+    rlc_step(2, 0.0, X, REF, s2, a2, 0.1, 0.0, params, state, u)
+    rlc_finish(3, 0.003, X, REF, s_end, params, state)
     np.testing.assert_allclose(memory, 2.0 * np.stack([a0.T @ s1, a1.T @ s2, a2.T @ s_end]), rtol=1e-13)
 
 
 def test_no_learning_law_leaves_memory_alone(rng):
-    gains = RLCGains(learning_law="none").kernel_params()
     memory = rng.normal(size=(2, 15))
     before = memory.copy()
-    rlc_step(0, 0.0, X, REF, rng.normal(size=2), rng.normal(size=(2, 15)), np.zeros((2, 15)), False, memory, 0.1,
-             0.0, gains, NO_LIMIT, False, np.zeros(8), np.zeros(2))
-    rlc_finish(2, rng.normal(size=2), X, REF, rng.normal(size=(2, 15)), True, memory, gains, False, np.zeros(8))
+    params, state = law(RLCGains(learning_law="none"), memory)
+    rlc_step(0, 0.0, X, REF, rng.normal(size=2), rng.normal(size=(2, 15)), 0.1, 0.0, params, state, np.zeros(2))
+    rlc_finish(2, 0.002, X, REF, rng.normal(size=2), params, state)
     np.testing.assert_array_equal(memory, before)
 
 

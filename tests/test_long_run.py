@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from rlc.sim.keep import KEEP_NONE
+
 import numpy as np
 import pytest
 
@@ -15,7 +17,7 @@ def test_default_law_converges_over_300_iterations(paper_plant, paper_partition,
                                                     periodic_trajectory, mode):
     trajectory = periodic_trajectory if mode == "repetitive" else paper_trajectory
     run = simulate(paper_plant, paper_partition, trajectory, controller=RLCGains(), mode=mode, iterations=300,
-                   keep_every=0)
+                   keep=KEEP_NONE)
     assert np.all(run.max_abs_e[-1] < 1e-4)
     u = run.metrics["max_abs_u"]
     assert u[-1] <= 1.2 * u[0]
@@ -28,7 +30,7 @@ def test_literal_law_diverges_after_a_few_tens_of_iterations(paper_plant, paper_
     state leaves its bound; the error names mode, iteration and time and keeps the completed iterations."""
     with pytest.raises(DivergenceError) as caught:
         simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains.paper(), mode="reset",
-                 iterations=80, keep_every=0)
+                 iterations=80, keep=KEEP_NONE)
     error = caught.value
     assert error.mode == "reset"
     assert 30 <= error.iteration < 80

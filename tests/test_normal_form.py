@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from rlc.sim.keep import KEEP_NONE
+
 import dataclasses
 import math
 import warnings
@@ -58,7 +60,7 @@ def test_partition_identity_24(rng, system, surface):
 def _run(system, surface, trajectory, gains, mode, iterations):
     partition = system.partition(surface)
     return simulate(system.plant(), partition, trajectory, controller=gains, mode=mode, iterations=iterations,
-                    truth=system.truth(partition, trajectory), keep_every=0)
+                    truth=system.truth(partition, trajectory), keep=KEEP_NONE)
 
 
 @pytest.mark.parametrize(("system", "surface", "trajectory", "gains", "mode"), [
@@ -176,7 +178,7 @@ def test_a_first_order_system_in_a_few_lines():
     surface = SlidingSurface.first_order()
     trajectory = FourierTrajectory(((0.5,),), ((0.3,),), (0.0,), 2.0)
     run = simulate(system.plant(), system.partition(surface), trajectory, controller=RLCGains(beta_ff=20.0),
-                   mode="repetitive", iterations=15, keep_every=0)
+                   mode="repetitive", iterations=15, keep=KEEP_NONE)
     worst = run.max_abs_e.max(axis=1)
     assert worst[-1] < 0.2 * worst[0]
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from rlc.sim.keep import KEEP_NONE
+
 import numpy as np
 import pytest
 
@@ -31,7 +33,7 @@ def test_online_api_equals_the_compiled_runner(paper_plant, paper_partition, per
                                   trajectory=periodic_trajectory)
     _, errors = drive(paper_plant, controller, controller.reference[0, :4].copy(), 3)
     compiled = simulate(paper_plant, paper_partition, periodic_trajectory, controller=RLCGains(),
-                        mode="repetitive", iterations=3, keep_every=0)
+                        mode="repetitive", iterations=3, keep=KEEP_NONE)
     np.testing.assert_allclose(errors, compiled.max_abs_e.max(axis=1), rtol=1e-12)
     np.testing.assert_allclose(controller.memory, compiled.memory, rtol=1e-12, atol=1e-12)
 

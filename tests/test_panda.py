@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from rlc.sim.keep import KEEP_NONE
+
 import numpy as np
 import pytest
 
@@ -17,8 +19,8 @@ def test_panda_on_mujoco_rlc_beats_pd_by_far():
     for name in ("rlc", "pd"):
         case = experiment.cases[name]
         setup = build_case(name, case, seed=experiment.seed)
-        run = simulate(setup.plant, setup.partition, setup.trajectory, controller=setup.controller,
-                       mode=case.run.mode, iterations=case.run.iterations, options=setup.options, keep_every=0)
+        run = simulate(setup.plant, setup.partition, setup.trajectory, iterations=case.run.iterations,
+                       **{**setup.simulate_kwargs(), "keep": KEEP_NONE})
         worst[name] = run.max_abs_e.max(axis=1)
     assert len(worst["rlc"]) == 30
     assert worst["rlc"][-1] <= worst["rlc"][0] / 10.0  # at least 10× down from the first period

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from rlc.sim.keep import KEEP_NONE
+
 import numpy as np
 import pytest
 
-from rlc import RLCGains, simulate, two_link_truth
+from rlc import Align, RLCGains, Reset, simulate, two_link_truth
 
 EPSILON = 0.05  # rad (ERRATA item 5)
 
@@ -17,7 +19,7 @@ def paper_reset_run():
     plant, partition, trajectory = TwoLinkArm(), TwoLinkPartition.paper(), SineCubedTrajectory.paper()
     return simulate(
         plant, partition, trajectory, controller=RLCGains.paper(), mode="reset", iterations=20,
-        truth=two_link_truth(plant, partition, trajectory), keep_every=0,
+        truth=two_link_truth(plant, partition, trajectory), keep=KEEP_NONE,
     )
 
 
@@ -57,14 +59,14 @@ def test_inequality_19_holds_for_the_default_law(paper_plant, paper_partition, p
     truth = two_link_truth(paper_plant, paper_partition, paper_trajectory)
     for switching in ("sgn", "sat"):
         run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(switching=switching),
-                       mode="reset", iterations=20, truth=truth, keep_every=0)
+                       mode="reset", iterations=20, truth=truth, keep=KEEP_NONE)
         m = run.metrics
         assert np.all(m["dE"] <= m["dE_bound"] + 1e-9 * m["E"][0])
 
 
 def test_robust_control_alone_does_not_improve(paper_plant, paper_partition, paper_trajectory):
     run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(learning_law="none"),
-                   mode="reset", iterations=5, keep_every=0)
+                   mode="reset", iterations=5, keep=KEEP_NONE)
     np.testing.assert_allclose(run.max_abs_e, np.broadcast_to(run.max_abs_e[0], run.max_abs_e.shape), rtol=1e-12)
     assert np.all(run.max_abs_e[-1] > EPSILON * 1.0)  # and it stays where it started, above ε for joint 1
     np.testing.assert_array_equal(run.memory, 0.0)
@@ -83,8 +85,8 @@ def test_alignment_and_repetitive_modes_agree(paper_plant, paper_partition, pape
 
 
 def test_alignment_mode_carries_the_state_over(paper_plant, paper_partition, paper_trajectory):
-    run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="align", iterations=3,
-                   initial_state_error=np.array([0.02, -0.01, 0.0, 0.0]))
+    run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(),
+                   mode=Align(initial_error=np.array([0.02, -0.01, 0.0, 0.0])), iterations=3)
     for before, after in zip(run.trials[:-1], run.trials[1:]):
         np.testing.assert_array_equal(after.x[0], before.x[-1])
     assert run.trials[0].x[0][0] == pytest.approx(-np.pi / 2 + 0.02)
@@ -92,7 +94,7 @@ def test_alignment_mode_carries_the_state_over(paper_plant, paper_partition, pap
 
 def test_reset_mode_restarts_each_trial(paper_plant, paper_partition, paper_trajectory):
     error = np.array([0.01, 0.0, 0.0, 0.02])
-    run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="reset", iterations=3,
-                   initial_state_error=error)
+    run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(),
+                   mode=Reset(initial_error=error), iterations=3)
     for trial in run.trials:
         np.testing.assert_allclose(trial.x[0], trial.x_desired[0] + error)

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from rlc.sim.keep import KEEP_NONE
+
 import numpy as np
 import pytest
 
-from rlc import RLCGains, TwoLinkArm, TwoLinkPartition, simulate
+from rlc import RLCGains, RunStart, TwoLinkArm, TwoLinkPartition, simulate
+from rlc.sim.modes import MODES
 from rlc.plants.two_link import TorqueDisturbance, two_link_dynamics
 from rlc.sim.runner import RunInterrupted
 
@@ -14,11 +17,11 @@ from rlc.sim.runner import RunInterrupted
 def test_continuing_a_run_equals_running_on(paper_plant, paper_partition, paper_trajectory, periodic_trajectory, mode):
     trajectory = periodic_trajectory if mode == "repetitive" else paper_trajectory
     error = lambda i: np.array([0.01 * np.sin(i), 0.0, 0.0, 0.0])  # noqa: E731 - differs per iteration
-    common = dict(controller=RLCGains(), mode=mode, keep_every=0, initial_state_error=error)
+    common = dict(controller=RLCGains(), mode=MODES[mode](initial_error=error), keep=KEEP_NONE)
     whole = simulate(paper_plant, paper_partition, trajectory, iterations=8, **common)
     head = simulate(paper_plant, paper_partition, trajectory, iterations=5, **common)
-    tail = simulate(paper_plant, paper_partition, trajectory, iterations=3, memory=head.memory,
-                    initial_state=head.final_state if mode != "reset" else None, start_iteration=5, **common)
+    tail = simulate(paper_plant, paper_partition, trajectory, iterations=3, **common, start=RunStart(
+        memory=head.memory, state=head.final_state if mode != "reset" else None, iteration=5))
     np.testing.assert_array_equal(tail.metrics["iteration"], [5, 6, 7])
     np.testing.assert_allclose(tail.max_abs_e, whole.max_abs_e[5:], rtol=1e-12)
     np.testing.assert_allclose(tail.memory, whole.memory, rtol=1e-12, atol=1e-13)
@@ -67,7 +70,7 @@ def test_non_repeatable_disturbance_is_not_learned_away(paper_trajectory):
     plant = TwoLinkArm(disturbance=disturbance)
     narrow = TwoLinkPartition.paper()
     repeatable = TwoLinkArm(disturbance=TorqueDisturbance((2.0, 1.0), 3.0, repeatable=True, seed=2))
-    kwargs = dict(controller=RLCGains(), mode="reset", iterations=40, keep_every=0)
+    kwargs = dict(controller=RLCGains(), mode="reset", iterations=40, keep=KEEP_NONE)
     fresh = simulate(plant, narrow, paper_trajectory, **kwargs).max_abs_e
     learned = simulate(repeatable, narrow, paper_trajectory, **kwargs).max_abs_e
     assert np.all(learned[-1] < 0.2 * fresh[-1])

@@ -87,12 +87,13 @@ def run(
 
     experiment = _load(config, assignments)
     try:
-        validate(experiment)
+        setups = validate(experiment)
     except (ConfigError, RLCError) as error:
         raise _fail(str(error)) from None
     folder = out if out is not None else Path("runs") / experiment.name
     outcome = _run_with_progress(
-        lambda progress: run_experiment(experiment, folder, resume_dir=resume, progress=progress), quiet)
+        lambda progress: run_experiment(experiment, folder, resume_dir=resume, progress=progress, setups=setups),
+        quiet)
     for message in outcome.messages:
         console.print(message, highlight=False, soft_wrap=True)
     console.print(f"results in {folder}/ (report: {folder / 'report.md'})", highlight=False)
@@ -116,11 +117,12 @@ def compare(
 
     try:
         comparison = load_comparison(config, overrides=assignments)
-        validate(comparison.config)
+        setups = validate(comparison.config)
     except (ConfigError, RLCError) as error:
         raise _fail(str(error)) from None
     folder = out if out is not None else Path("runs") / comparison.config.name
-    outcome = _run_with_progress(lambda progress: run_cases(comparison.config, folder, progress=progress), quiet)
+    outcome = _run_with_progress(lambda progress: run_cases(comparison.config, folder, progress=progress,
+                                                            setups=setups), quiet)
     write_comparison(folder, comparison)
     console.print(f"comparison in {folder / 'comparison.csv'}, report {folder / 'report.md'}", highlight=False)
     if outcome.interrupted:

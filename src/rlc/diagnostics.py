@@ -1,13 +1,9 @@
-"""Truth-side diagnostics: the true γ(t) and inertia of a simulated plant, for eqs. (13) and (19).
+"""The truth of the paper's two-link arm: the true γ(t) and ``M(q)``, for eqs. (13) and (19).
 
-The controller never sees these; the runner uses them to evaluate ``E_i`` (eq. 13), ``ΔE_i`` and the
-right-hand side of inequality (19) per iteration.
+The controller never sees these; the RLC law's evaluation uses them per iteration (:mod:`rlc.truth`).
 """
 
 from __future__ import annotations
-
-from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -15,23 +11,9 @@ from rlc.errors import InvalidParameterError
 from rlc.partitions.two_link import TwoLinkPartition
 from rlc.plants.two_link import TwoLinkArm
 from rlc.trajectory import Trajectory
+from rlc.truth import Truth
 
-
-@dataclass(frozen=True)
-class Truth:
-    """What is known about the simulated plant only.
-
-    Attributes
-    ----------
-    gamma : callable
-        ``gamma(t)``: true γ at times ``t`` (T,), returns shape (T, p).
-    inertia : callable
-        ``inertia(x, t)``: the matrix weighting σ in eq. (19) — ``M(q)`` for a robot, ``B⁻¹`` for eq. (27) —
-        at state ``x`` (m n,) and time ``t`` (s, within the period), returns shape (n, n).
-    """
-
-    gamma: Callable[[np.ndarray], np.ndarray]
-    inertia: Callable[[np.ndarray, float], np.ndarray]
+__all__ = ["Truth", "two_link_truth"]
 
 
 def two_link_truth(plant: TwoLinkArm, partition: TwoLinkPartition, trajectory: Trajectory) -> Truth:

@@ -59,8 +59,10 @@ def source_fingerprint(functions: Iterable[Callable[..., object]]) -> str:
     return digest.hexdigest()[:12]
 
 
-def specialise(template: Callable[..., object], label: str, bindings: dict[str, Callable[..., object]]):
-    """A copy of ``template`` with ``bindings`` as globals, compiled with ``cache=True`` if every binding is.
+def specialise(template: Callable[..., object], label: str, bindings: dict[str, Callable[..., object]], *,
+               constants: dict[str, bool | int | float] | None = None):
+    """A copy of ``template`` with ``bindings`` (and ``constants``) as globals, compiled with ``cache=True`` if every
+    binding is.
 
     Parameters
     ----------
@@ -70,17 +72,23 @@ def specialise(template: Callable[..., object], label: str, bindings: dict[str, 
         Family label, part of the compiled function's name (letters, digits, underscores).
     bindings : dict of str to callable
         Global name → function.
+    constants : dict of str to scalar, optional
+        Global name → compile-time constant (Numba freezes globals); their values are part of the cache key.
 
     Returns
     -------
     callable
         A Numba dispatcher, or a plain Python function if any binding is plain Python.
     """
+    constants = dict(constants or {})
     fingerprint = source_fingerprint([template, *bindings.values()])
+    if constants:
+        fingerprint = hashlib.sha256((fingerprint + repr(sorted(constants.items()))).encode()).hexdigest()[:12]
     name = f"{template.__name__.strip('_')}__{label}__{fingerprint}"
     code = template.__code__.replace(co_name=name, co_qualname=name)
     namespace = dict(template.__globals__)
     namespace.update(bindings)
+    namespace.update(constants)
     function = types.FunctionType(code, namespace, name)
     if all(is_compiled(binding) for binding in bindings.values()):
         function = nb.njit(cache=True)(function)

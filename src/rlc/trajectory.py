@@ -14,6 +14,7 @@ condition that fails.
 from __future__ import annotations
 
 import abc
+import functools
 import hashlib
 from dataclasses import dataclass, field
 
@@ -265,13 +266,22 @@ def require_category(trajectory: Trajectory, *, mode: str, order: int) -> Trajec
     if mode not in MODE_CATEGORY:
         raise InvalidParameterError(f"unknown mode {mode!r}; choose one of {sorted(MODE_CATEGORY)}")
     needed = MODE_CATEGORY[mode]
-    result = classify(trajectory, order=order)
+    try:
+        result = _cached_classify(trajectory, order)
+    except TypeError:  # an unhashable trajectory: classify it again
+        result = classify(trajectory, order=order)
     if not result.satisfies(needed):
         roman = {1: "I", 2: "II", 3: "III"}[needed]
         raise TrajectoryCategoryError(
             f"mode {mode!r} needs a category {roman} trajectory: {result.reasons[needed]}"
         )
     return result
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_classify(trajectory: Trajectory, order: int) -> TrajectoryClass:
+    """:func:`classify` once per (trajectory, order) for hashable trajectories (frozen dataclasses)."""
+    return classify(trajectory, order=order)
 
 
 def reference_samples(trajectory: Trajectory, times: np.ndarray, order: int) -> np.ndarray:

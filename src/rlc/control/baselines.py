@@ -7,29 +7,62 @@
   nominal model (its parameters may be off).
 * :class:`TwoLinkAdaptive` — Slotine–Li adaptive control: ``q̇_r = q̇_d + c1 e``, ``s = q̇ − q̇_r = −σ``,
   ``u = Y(q, q̇, q̇_r, q̈_r) θ̂ − K_D s``, ``θ̂̇ = −Γ Yᵀ s`` (Euler at the sampling period), with the constant
-  parameters ``θ = [b1..b6, f_c, f_v]`` of the same regressor structure as the RLC partition; θ̂ carries
-  over from iteration to iteration.
+  parameters ``θ = [b1..b6, f_c, f_v]`` of :mod:`rlc.models.two_link`; θ̂ carries over from iteration to
+  iteration.
 
-Robust control alone and learning alone are RLC variants: ``RLCGains(learning_law="none")`` and
-``RLCGains(robust_part="linear")``. e = q_d − q throughout.
+None of them uses the partition's ``A`` or bounds. Robust control alone and learning alone are RLC variants:
+``RLCGains(learning_law="none")`` and ``RLCGains(robust_part="linear")``. e = q_d − q throughout.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numba as nb
 import numpy as np
-from scipy.signal import butter, filtfilt
 
-from rlc.control.base import ControllerSpec
-from rlc.control.rlc import saturates
+from rlc.control.base import ControllerSpec, LawContext, Needs, saturates
 from rlc.errors import InvalidParameterError
+from rlc.models.two_link import FRICTION_MODELS, TwoLinkParameters, regressor_entries
 from rlc.partitions.base import Partition
-from rlc.plants.two_link import FRICTION_MODELS, TwoLinkParameters
 from rlc.validation import nonnegative_scalar, positive_scalar
+
+NOTHING = Needs(regressor=False, bounds=False)
+
+
+class MemoryOnly(NamedTuple):
+    """State of a law whose only state is its memory."""
+
+    memory: np.ndarray
+
+
+class ILCParams(NamedTuple):
+    """Typed parameters of :func:`ilc_step`: feedback and learning gains, the known actuator limit (n,)."""
+
+    kp: float
+    kd: float
+    learn_p: float
+    learn_d: float
+    known_limit: np.ndarray
+
+
+class ILCState(NamedTuple):
+    """State of the ILC law.
+
+    Attributes
+    ----------
+    memory : ndarray, shape (N, n)
+        The learned feed-forward input.
+    previous_row : ndarray, shape (1,), int64
+        The sample stepped before this one in the period (−1 at the start).
+    previous_saturated : ndarray, shape (1,), bool
+        Whether its command saturated a known limit (then it is not learned).
+    """
+
+    memory: np.ndarray
+    previous_row: np.ndarray
+    previous_saturated: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -59,91 +92,77 @@ class ILCGains(ControllerSpec):
         if self.q_filter_hz is not None:
             object.__setattr__(self, "q_filter_hz", positive_scalar("q_filter_hz", self.q_filter_hz))
 
-    def kernel_params(self, *, sample_period: float = 0.0) -> np.ndarray:
-        return np.array([self.kp, self.kd, self.learn_p, self.learn_d])
+    def needs(self) -> Needs:
+        return NOTHING
+
+    def kernel_params(self, context: LawContext, partition: Partition) -> ILCParams:
+        return ILCParams(self.kp, self.kd, self.learn_p, self.learn_d,
+                         np.ascontiguousarray(context.known_limit, dtype=float))
 
     def memory_shape(self, n_samples: int, partition: Partition) -> tuple[int, int]:
         """The feed-forward input per sample: (N, n)."""
         return (n_samples, partition.n_channels)
 
-    def after_period(self, memory: np.ndarray, *, sample_period: float) -> None:
+    def init_state(self, memory: np.ndarray, partition: Partition, context: LawContext) -> ILCState:
+        return ILCState(memory, np.full(1, -1, dtype=np.int64), np.zeros(1, dtype=np.bool_))
+
+    def begin_period(self, state: ILCState, *, continuing: bool) -> None:
+        state.previous_row[0] = -1
+
+    def after_period(self, state: ILCState, *, context: LawContext, periodic: bool) -> None:
         """Zero-phase Q-filter of the feed-forward along time (if configured)."""
         if self.q_filter_hz is None:
             return
-        nyquist = 0.5 / sample_period
+        from scipy.signal import butter, filtfilt
+
+        nyquist = 0.5 / context.sample_period
         if self.q_filter_hz >= nyquist:
             raise InvalidParameterError(f"q_filter_hz ({self.q_filter_hz}) must be below Nyquist ({nyquist:g} Hz)")
         b, a = butter(2, self.q_filter_hz / nyquist)
-        memory[:] = filtfilt(b, a, memory, axis=0)
+        state.memory[:] = filtfilt(b, a, state.memory, axis=0)
 
 
 @nb.njit(cache=True)
-def ilc_learn(row, x, reference, memory, params):  # pragma: no cover - compiled
-    """``u_ff[row] += L_p e + L_d ė`` with the errors of the state ``x``."""
+def ilc_learn(row, y, reference, memory, params):  # pragma: no cover - compiled
+    """``u_ff[row] += L_p e + L_d ė`` with the errors of the measurement ``y``."""
     n = memory.shape[1]
     for i in range(n):
-        memory[row, i] += params[2] * (reference[i] - x[i]) + params[3] * (reference[n + i] - x[n + i])
+        memory[row, i] += params.learn_p * (reference[i] - y[i]) + params.learn_d * (reference[n + i] - y[n + i])
 
 
 @nb.njit(cache=True)
-def ilc_step(k, t, x, reference, sigma, a, a_prev, has_prev, memory, l_g, rho_bb, params, limit, limit_known,
-             scratch, u):  # pragma: no cover - compiled
-    """PD feedback plus learned feed-forward; learns row k−1 from the errors at sample k."""
+def ilc_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # pragma: no cover - compiled
+    """PD feedback plus learned feed-forward; learns the previous row from the errors at sample k."""
     n = u.shape[0]
     for i in range(n):
-        u[i] = memory[k, i] + params[0] * (reference[i] - x[i]) + params[1] * (reference[n + i] - x[n + i])
-    if has_prev and scratch[0] == 0.0:
-        ilc_learn(k - 1, x, reference, memory, params)
-    scratch[0] = 1.0 if (limit_known and saturates(u, limit)) else 0.0
+        u[i] = state.memory[k, i] + params.kp * (reference[i] - y[i]) + params.kd * (reference[n + i] - y[n + i])
+    previous = state.previous_row[0]
+    if previous >= 0 and not state.previous_saturated[0]:
+        ilc_learn(previous, y, reference, state.memory, params)
+    state.previous_row[0] = k
+    state.previous_saturated[0] = saturates(u, params.known_limit)
 
 
 @nb.njit(cache=True)
-def ilc_finish(n_samples, sigma_end, x_end, reference_end, a_prev, has_prev, memory, params, limit_known,
-               scratch):  # pragma: no cover - compiled
+def ilc_finish(n_samples, t, y, reference, sigma, params, state):  # pragma: no cover - compiled
     """Learn the last row from the errors at ``t = T_f``."""
-    if has_prev and scratch[0] == 0.0:
-        ilc_learn(n_samples - 1, x_end, reference_end, memory, params)
+    previous = state.previous_row[0]
+    if previous >= 0 and not state.previous_saturated[0]:
+        ilc_learn(previous, y, reference, state.memory, params)
+    state.previous_row[0] = -1
 
 
 ILCGains.kernel_step = staticmethod(ilc_step)
 ILCGains.kernel_finish = staticmethod(ilc_finish)
 
 
-def _model_vector(model: TwoLinkParameters) -> list[float]:
-    """``[b1..b6, f_c, f_v, signed]`` of a (nominal) model."""
-    return [*model.lumped(), model.f_c, model.f_v, float(FRICTION_MODELS.index(model.friction))]
+class ComputedTorqueParams(NamedTuple):
+    """Typed parameters of :func:`computed_torque_step`: the nominal θ̂ (8,), its friction model and the gains."""
 
-
-@nb.njit(cache=True)
-def _coulomb(velocity, signed):  # pragma: no cover - compiled
-    if signed == 0.0:
-        return 1.0
-    if velocity == 0.0:
-        return 0.0
-    return math.copysign(1.0, velocity)
-
-
-@nb.njit(cache=True)
-def two_link_model_regressor(x, v, acc, signed, y):  # pragma: no cover - compiled
-    """Slotine–Li regressor ``Y`` (2×8) with ``Y θ = M(q) acc + C(q, q̇) v + G(q) + f_c c(q̇) + f_v q̇``."""
-    q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
-    c2 = math.cos(q2)
-    s2 = math.sin(q2)
-    c12 = math.cos(q1 + q2)
-    y[:, :] = 0.0
-    y[0, 0] = acc[0]
-    y[0, 1] = c2 * acc[0]
-    y[0, 2] = acc[1]
-    y[0, 3] = c2 * acc[1] - s2 * (w2 * v[0] + (w1 + w2) * v[1])
-    y[0, 4] = math.cos(q1)
-    y[0, 5] = c12
-    y[0, 6] = _coulomb(w1, signed)
-    y[0, 7] = w1
-    y[1, 2] = acc[0] + acc[1]
-    y[1, 3] = c2 * acc[0] + s2 * w1 * v[0]
-    y[1, 5] = c12
-    y[1, 6] = _coulomb(w2, signed)
-    y[1, 7] = w2
+    theta: np.ndarray
+    signed: bool
+    kp: float
+    kd: float
 
 
 @dataclass(frozen=True)
@@ -167,38 +186,51 @@ class TwoLinkComputedTorque(ControllerSpec):
         object.__setattr__(self, "kp", nonnegative_scalar("kp", self.kp))
         object.__setattr__(self, "kd", nonnegative_scalar("kd", self.kd))
 
-    def kernel_params(self, *, sample_period: float = 0.0) -> np.ndarray:
-        return np.array([*_model_vector(self.nominal), self.kp, self.kd])
+    def needs(self) -> Needs:
+        return NOTHING
+
+    def kernel_params(self, context: LawContext, partition: Partition) -> ComputedTorqueParams:
+        return ComputedTorqueParams(self.nominal.theta(), self.nominal.friction == "stribeck", self.kp, self.kd)
 
     def memory_shape(self, n_samples: int, partition: Partition) -> tuple[int, int]:
-        """No memory: (1, 1), unused."""
-        return (1, 1)
+        """No memory: (0, 0)."""
+        return (0, 0)
+
+    def init_state(self, memory: np.ndarray, partition: Partition, context: LawContext) -> MemoryOnly:
+        return MemoryOnly(memory)
 
 
 @nb.njit(cache=True)
-def computed_torque_step(k, t, x, reference, sigma, a, a_prev, has_prev, memory, l_g, rho_bb, params, limit,
-                         limit_known, scratch, u):  # pragma: no cover - compiled
-    """``u = M̂ (q̈_d + K_d ė + K_p e) + Ĉ q̇ + Ĝ + F̂``; ``params = [b̂1..b̂6, f̂_c, f̂_v, signed, K_p, K_d]``."""
-    acc = np.empty(2)
-    for i in range(2):
-        acc[i] = reference[4 + i] + params[10] * (reference[2 + i] - x[2 + i]) + params[9] * (reference[i] - x[i])
-    y = np.empty((2, 8))
-    two_link_model_regressor(x, x[2:4], acc, params[8], y)
+def computed_torque_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # pragma: no cover
+    """``u = M̂ (q̈_d + K_d ė + K_p e) + Ĉ q̇ + Ĝ + F̂ = Y(q, q̇, q̇, acc) θ̂``."""
+    acc0 = reference[4] + params.kd * (reference[2] - y[2]) + params.kp * (reference[0] - y[0])
+    acc1 = reference[5] + params.kd * (reference[3] - y[3]) + params.kp * (reference[1] - y[1])
+    entries = regressor_entries(y, y[2], y[3], acc0, acc1, params.signed)
     for i in range(2):
         s = 0.0
         for j in range(8):
-            s += y[i, j] * params[j]
+            s += entries[8 * i + j] * params.theta[j]
         u[i] = s
 
 
 @nb.njit(cache=True)
-def no_finish(n_samples, sigma_end, x_end, reference_end, a_prev, has_prev, memory, params, limit_known,
-              scratch):  # pragma: no cover - compiled
+def no_finish(n_samples, t, y, reference, sigma, params, state):  # pragma: no cover - compiled
     """Nothing to close at the end of a period."""
 
 
 TwoLinkComputedTorque.kernel_step = staticmethod(computed_torque_step)
 TwoLinkComputedTorque.kernel_finish = staticmethod(no_finish)
+
+
+class AdaptiveParams(NamedTuple):
+    """Typed parameters of :func:`adaptive_step`."""
+
+    c1: float
+    kd: float
+    adaptation_gain: float
+    sample_period: float
+    signed: bool
+    known_limit: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -233,9 +265,12 @@ class TwoLinkAdaptive(ControllerSpec):
         if self.friction not in FRICTION_MODELS:
             raise InvalidParameterError(f"friction must be one of {FRICTION_MODELS}, got {self.friction!r}")
 
-    def kernel_params(self, *, sample_period: float = 0.0) -> np.ndarray:
-        signed = float(FRICTION_MODELS.index(self.friction))
-        return np.array([self.c1, self.kd, self.adaptation_gain, sample_period, signed])
+    def needs(self) -> Needs:
+        return NOTHING
+
+    def kernel_params(self, context: LawContext, partition: Partition) -> AdaptiveParams:
+        return AdaptiveParams(self.c1, self.kd, self.adaptation_gain, context.sample_period,
+                              self.friction == "stribeck", np.ascontiguousarray(context.known_limit, dtype=float))
 
     def memory_shape(self, n_samples: int, partition: Partition) -> tuple[int, int]:
         """θ̂ = [b1..b6, f_c, f_v]: (1, 8)."""
@@ -248,31 +283,33 @@ class TwoLinkAdaptive(ControllerSpec):
     def initial_memory(self, n_samples: int, partition: Partition) -> np.ndarray:
         memory = np.zeros(self.memory_shape(n_samples, partition))
         if self.initial is not None:
-            memory[0] = _model_vector(self.initial)[:8]
+            memory[0] = self.initial.theta()
         return memory
+
+    def init_state(self, memory: np.ndarray, partition: Partition, context: LawContext) -> MemoryOnly:
+        return MemoryOnly(memory)
 
 
 @nb.njit(cache=True)
-def adaptive_step(k, t, x, reference, sigma, a, a_prev, has_prev, memory, l_g, rho_bb, params, limit,
-                  limit_known, scratch, u):  # pragma: no cover - compiled
+def adaptive_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # pragma: no cover - compiled
     """``u = Y θ̂ + K_D σ``; ``θ̂ += T_s Γ Yᵀ σ`` (skipped on a known saturation)."""
-    c1, kd, gamma, ts, signed = params[0], params[1], params[2], params[3], params[4]
-    v = np.empty(2)
-    acc = np.empty(2)
-    for i in range(2):
-        v[i] = reference[2 + i] + c1 * (reference[i] - x[i])
-        acc[i] = reference[4 + i] + c1 * (reference[2 + i] - x[2 + i])
-    y = np.empty((2, 8))
-    two_link_model_regressor(x, v, acc, signed, y)
+    c1 = params.c1
+    theta = state.memory[0]
+    v0 = reference[2] + c1 * (reference[0] - y[0])
+    v1 = reference[3] + c1 * (reference[1] - y[1])
+    acc0 = reference[4] + c1 * (reference[2] - y[2])
+    acc1 = reference[5] + c1 * (reference[3] - y[3])
+    entries = regressor_entries(y, v0, v1, acc0, acc1, params.signed)
     for i in range(2):
         s = 0.0
         for j in range(8):
-            s += y[i, j] * memory[0, j]
-        u[i] = s + kd * sigma[i]
-    if limit_known and saturates(u, limit):
+            s += entries[8 * i + j] * theta[j]
+        u[i] = s + params.kd * sigma[i]
+    if saturates(u, params.known_limit):
         return
+    step = params.sample_period * params.adaptation_gain
     for j in range(8):
-        memory[0, j] += ts * gamma * (y[0, j] * sigma[0] + y[1, j] * sigma[1])
+        theta[j] += step * (entries[j] * sigma[0] + entries[8 + j] * sigma[1])
 
 
 TwoLinkAdaptive.kernel_step = staticmethod(adaptive_step)

@@ -1,7 +1,9 @@
 """Build the library objects of one case from its validated config, with key paths on every error.
 
 This is where combinations are checked: the surface must be Hurwitz (``partition.c1``), the trajectory must
-fit the mode (``run.mode``), the period must be a whole number of samples (``run.sample_period_s``).
+fit the mode (``run.mode``), the period must be a whole number of samples (``run.sample_period_s``), and every
+per-channel key (``actuator.torque_limit``, ``disturbance.initial_state_error``, ...) must have the plant's
+number of channels or states.
 """
 
 from __future__ import annotations
@@ -16,35 +18,43 @@ from pathlib import Path
 
 import numpy as np
 
+from rlc.actuation import Actuator, per_channel
 from rlc.control.base import ControllerSpec
 from rlc.control.baselines import ILCGains, TwoLinkAdaptive, TwoLinkComputedTorque
 from rlc.control.rlc import RLCGains
-from rlc.diagnostics import Truth, two_link_truth
 from rlc.errors import RLCError
 from rlc.experiments.schema import CaseConfig, ConfigError
 from rlc.partitions.base import Partition
-from rlc.partitions.two_link import TwoLinkPartition
 from rlc.plants.base import Plant
-from rlc.plants.two_link import TorqueDisturbance, TwoLinkArm, TwoLinkParameters
+from rlc.sensing import PerfectSensor, Sensor
+from rlc.sim.keep import KeepEvery, KeepPolicy
+from rlc.sim.modes import MODES, Mode
 from rlc.sim.runner import SimulationOptions
 from rlc.surface import SlidingSurface
-from rlc.systems.assumptions import require_assumptions
-from rlc.systems.system import NormalFormSystem
 from rlc.trajectory import FourierTrajectory, SineCubedTrajectory, Trajectory, check_channels, require_category
+from rlc.truth import Truth
 
 
 @dataclass(frozen=True)
 class CaseSetup:
-    """Everything :func:`rlc.simulate` needs for one case."""
+    """Everything :func:`rlc.simulate` needs for one case (see :meth:`simulate_kwargs`)."""
 
     plant: Plant
     partition: Partition
     trajectory: Trajectory
     controller: ControllerSpec
+    mode: Mode
     options: SimulationOptions
+    sensor: Sensor
+    actuator: Actuator
     truth: Truth | None
-    initial_state_error: Callable[[int], np.ndarray] | np.ndarray | None
+    keep: KeepPolicy
     n_samples: int
+
+    def simulate_kwargs(self) -> dict[str, object]:
+        """The keyword arguments of :func:`rlc.simulate` for this case (all but ``iterations`` and ``start``)."""
+        return {"controller": self.controller, "mode": self.mode, "options": self.options, "sensor": self.sensor,
+                "actuator": self.actuator, "truth": self.truth, "keep": self.keep}
 
 
 @contextmanager
@@ -61,33 +71,44 @@ def _at(path: str) -> Iterator[None]:
 
 
 def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
-    """Turn ``case`` into plant, partition, trajectory, controller and options; check the combinations."""
+    """Turn ``case`` into plant, partition, trajectory, controller, mode and options; check the combinations."""
     prefix = f"cases.{name}"
     with _at(f"{prefix}.partition.{'coefficients' if case.partition.coefficients is not None else 'c1'}"):
         surface = SlidingSurface(tuple(case.partition.coefficients or (case.partition.c1,)))
     with _at(f"{prefix}.trajectory"):
         trajectory = build_trajectory(case)
-    if case.plant.kind == "normal_form":
+    kind = case.plant.kind
+    if kind == "normal_form":
         plant, partition, truth, controller = _normal_form(prefix, case, surface, trajectory)
-    elif case.plant.kind == "serial":
-        plant, partition, truth, controller = _serial(prefix, case, surface, trajectory)
+    elif kind == "serial":
+        from rlc.experiments.serial import build_serial
+
+        plant, partition, truth, controller = build_serial(
+            prefix, case, surface, trajectory, at=_at, controller=lambda p: build_controller(case, None, p))
     else:
         plant, partition, truth, controller = _two_link(prefix, case, surface, trajectory, seed)
     with _at(f"{prefix}.trajectory"):
         check_channels(trajectory, plant.n_channels)
     with _at(f"{prefix}.run"):
         r = case.run
-        options = SimulationOptions(r.sample_period_s, r.substeps, r.state_limit, r.input_limit, r.torque_limit,
-                                    r.limit_known)
-        options.torque_limits(plant.n_channels)
+        options = SimulationOptions(r.sample_period_s, r.substeps, r.state_limit, r.input_limit)
+    with _at(f"{prefix}.actuator.torque_limit"):
+        a = case.actuator
+        per_channel("torque_limit", a.torque_limit, plant.n_channels)
+        actuator = Actuator(None if a.torque_limit is None else tuple(np.atleast_1d(a.torque_limit)), a.limit_known)
     with _at(f"{prefix}.run.sample_period_s"):
         n_samples = options.samples_per_period(trajectory.duration)
     with _at(f"{prefix}.run.mode"):
         require_category(trajectory, mode=case.run.mode, order=plant.order)
-    if case.plant.kind == "normal_form":
+    with _at(f"{prefix}.disturbance"):
+        mode = MODES[case.run.mode](initial_error=_initial_error(case, seed, plant.state_dim, prefix))
+    if kind == "normal_form":
+        from rlc.systems.assumptions import require_assumptions
+
         with _at(f"{prefix}.plant.system"):
             require_assumptions(load_system(case.plant.system), mode=case.run.mode, period=trajectory.duration)
-    return CaseSetup(plant, partition, trajectory, controller, options, truth, _initial_error(case, seed), n_samples)
+    return CaseSetup(plant, partition, trajectory, controller, mode, options, PerfectSensor(), actuator, truth,
+                     KeepEvery(case.run.keep_every), n_samples)
 
 
 def build_trajectory(case: CaseConfig) -> Trajectory:
@@ -102,8 +123,10 @@ def build_trajectory(case: CaseConfig) -> Trajectory:
     return FourierTrajectory(tuple(map(tuple, t.cosine_rad)), tuple(map(tuple, t.sine_rad)), offset, t.duration_s)
 
 
-def load_system(reference: str) -> NormalFormSystem:
-    """The :class:`NormalFormSystem` named by ``'package.module:attribute'`` or ``'path/file.py:attribute'``."""
+def load_system(reference: str):
+    """The :class:`~rlc.systems.NormalFormSystem` named by ``'package.module:attribute'`` or ``'file.py:attribute'``."""
+    from rlc.systems.system import NormalFormSystem
+
     module_name, sep, attribute = reference.rpartition(":")
     if not sep or not module_name or not attribute:
         raise ConfigError("", f"expected 'module:attribute' or 'file.py:attribute', got {reference!r}")
@@ -131,8 +154,7 @@ def _normal_form(prefix: str, case: CaseConfig, surface: SlidingSurface, traject
         system = load_system(case.plant.system)
     with _at(f"{prefix}.partition.coefficients"):
         partition = system.partition(surface)
-    d = case.disturbance
-    if any(d.torque_amplitude):
+    if case.disturbance.torque_amplitude is not None:
         raise ConfigError(f"{prefix}.disturbance.torque_amplitude",
                           "a normal-form system carries its disturbance in its own d")
     with _at(f"{prefix}.controller"):
@@ -140,69 +162,68 @@ def _normal_form(prefix: str, case: CaseConfig, surface: SlidingSurface, traject
     return system.plant(), partition, system.truth(partition, trajectory), controller
 
 
-def _serial(prefix: str, case: CaseConfig, surface: SlidingSurface, trajectory: Trajectory):
-    from rlc.experiments.serial import build_serial
-
-    return build_serial(prefix, case, surface, trajectory, at=_at, controller=lambda partition: build_controller(
-        case, None, partition))
-
-
 def _two_link(prefix: str, case: CaseConfig, surface: SlidingSurface, trajectory: Trajectory, seed: int):
+    from rlc.diagnostics import two_link_truth
+    from rlc.partitions.two_link import TwoLinkPartition
+    from rlc.plants.two_link import TorqueDisturbance, TwoLinkArm, TwoLinkParameters
+
     with _at(f"{prefix}.plant"):
         parameters = TwoLinkParameters(friction=case.plant.friction, **case.plant.parameters.model_dump())
-        scaled = {key: getattr(parameters, key) * factor for key, factor in case.plant.true_scale.items()}
-        d = case.disturbance
-        plant = TwoLinkArm(
-            parameters.with_changes(**scaled),
-            disturbance=TorqueDisturbance(d.torque_amplitude, d.torque_frequency_hz, d.torque_repeatable, seed),
-        )
+        scaled = {name: getattr(parameters, name) * factor for name, factor in case.plant.true_scale.items()}
+    d = case.disturbance
+    with _at(f"{prefix}.disturbance.torque_amplitude"):
+        amplitude = (0.0, 0.0) if d.torque_amplitude is None else tuple(d.torque_amplitude)
+        if len(amplitude) != 2:
+            raise ConfigError("", f"needs 2 entries (one per joint), got {len(amplitude)}")
+        disturbance = TorqueDisturbance(amplitude, d.torque_frequency_hz, d.torque_repeatable, seed)
+    with _at(f"{prefix}.plant"):
+        plant = TwoLinkArm(parameters.with_changes(**scaled), disturbance=disturbance)
     with _at(f"{prefix}.partition"):
-        lam = None if case.partition.lambda_max == "model" else tuple(case.partition.lambda_max)
-        partition = TwoLinkPartition.from_model(
-            parameters, c1=surface.coefficients[0], lambda_max=lam,
-            extra_disturbance=case.partition.extra_disturbance_bound,
-        )
+        p = case.partition
+        lam = None if p.lambda_max == "model" else tuple(p.lambda_max)
+        if len(p.extra_disturbance_bound) != 2:
+            raise ConfigError("extra_disturbance_bound", f"needs 2 entries, got {len(p.extra_disturbance_bound)}")
+        partition = TwoLinkPartition.from_model(parameters, c1=surface.coefficients[0], lambda_max=lam,
+                                                extra_disturbance=tuple(p.extra_disturbance_bound))
     with _at(f"{prefix}.controller"):
         controller = build_controller(case, parameters, partition)
-    with _at(f"{prefix}.trajectory"):
-        check_channels(trajectory, plant.n_channels)
     return plant, partition, two_link_truth(plant, partition, trajectory), controller
 
 
-def _nominal(parameters: TwoLinkParameters, model_error: float) -> TwoLinkParameters:
+def _nominal(parameters, model_error: float):
     """The designer's model with masses, inertias and friction scaled by ``1 + model_error``."""
     factor = 1.0 + model_error
-    keys = ("m1", "m2", "inertia1", "inertia2", "f_c", "f_s", "f_v")
-    return parameters.with_changes(**{key: getattr(parameters, key) * factor for key in keys})
+    names = ("m1", "m2", "inertia1", "inertia2", "f_c", "f_s", "f_v")
+    return parameters.with_changes(**{name: getattr(parameters, name) * factor for name in names})
 
 
-def build_controller(case: CaseConfig, parameters: TwoLinkParameters | None, partition: Partition) -> ControllerSpec:
+def build_controller(case: CaseConfig, parameters, partition: Partition) -> ControllerSpec:
     """The control law of a case from its ``[controller]`` section and the nominal plant parameters."""
     c = case.controller
     if c.kind == "rlc":
         return RLCGains(c.beta_ff, c.beta_fb, c.switching, c.boundary_layer, c.learning_law, c.robust_part)
     if c.kind == "ilc":
-        defaults = ILCGains()
-        return ILCGains(defaults.kp if c.kp is None else c.kp, defaults.kd if c.kd is None else c.kd,
-                        c.learn_p, c.learn_d, c.q_filter_hz)
+        return ILCGains(c.kp, c.kd, c.learn_p, c.learn_d, c.q_filter_hz)
     if parameters is None:
         raise ConfigError("kind", f"{c.kind!r} is built for the two-link arm")
     nominal = _nominal(parameters, c.model_error)
     if c.kind == "computed_torque":
-        defaults = TwoLinkComputedTorque()
-        return TwoLinkComputedTorque(nominal, defaults.kp if c.kp is None else c.kp,
-                                     defaults.kd if c.kd is None else c.kd)
-    defaults = TwoLinkAdaptive()
-    return TwoLinkAdaptive(partition.surface.coefficients[0], defaults.kd if c.kd is None else c.kd,
-                           c.adaptation_gain, nominal if c.initial == "nominal" else None, parameters.friction)
+        return TwoLinkComputedTorque(nominal, c.kp, c.kd)
+    return TwoLinkAdaptive(partition.surface.coefficients[0], c.kd, c.adaptation_gain,
+                           nominal if c.initial == "nominal" else None, parameters.friction)
 
 
-def _initial_error(case: CaseConfig, seed: int) -> Callable[[int], np.ndarray] | np.ndarray | None:
-    fixed = case.disturbance.initial_state_error
-    bound = case.disturbance.initial_state_error_bound
+def _initial_error(case: CaseConfig, seed: int, nx: int, prefix: str) -> Callable[[int], np.ndarray] | np.ndarray | None:
+    d = case.disturbance
+    for name, value in (("initial_state_error", d.initial_state_error),
+                        ("initial_state_error_bound", d.initial_state_error_bound)):
+        if value is not None and len(value) != nx:
+            raise ConfigError(f"{prefix}.disturbance.{name}",
+                              f"needs {nx} entries (one per state, [x_1, ..., x_m] of every channel), got {len(value)}")
+    fixed, bound = d.initial_state_error, d.initial_state_error_bound
     if bound is None:
         return None if fixed is None else np.asarray(fixed, dtype=float)
-    offset = np.zeros(4) if fixed is None else np.asarray(fixed, dtype=float)
+    offset = np.zeros(nx) if fixed is None else np.asarray(fixed, dtype=float)
     width = np.asarray(bound, dtype=float)
 
     def draw(iteration: int) -> np.ndarray:

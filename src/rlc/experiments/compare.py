@@ -113,7 +113,7 @@ def summarise(out_dir: Path, comparison: Comparison) -> list[dict[str, Any]]:
             data = read_case(path)
             m, attrs = data["metrics"], data["attrs"]
             errors = m["max_abs_e"]
-            below = np.flatnonzero(np.all(errors < attrs["epsilon_rad"], axis=1)) if len(errors) else np.array([])
+            below = np.flatnonzero(np.all(errors < attrs["epsilon"], axis=1)) if len(errors) else np.array([])
             diverged = attrs["status"] == "diverged"
             rows.append({
                 "scenario": scenario, "controller": controller,
@@ -125,7 +125,7 @@ def summarise(out_dir: Path, comparison: Comparison) -> list[dict[str, Any]]:
                 "diverged": f"yes (iteration {attrs['next_iteration']})" if diverged else "no",
                 "worst": errors.max(axis=1) if len(errors) else np.array([]),
                 "iterations": m["iteration"],
-                "epsilon": attrs["epsilon_rad"],
+                "epsilon": attrs["epsilon"],
                 "status": attrs["status"],
             })
     return rows

@@ -20,9 +20,9 @@ from rlc.experiments.plots import plot_results
 from rlc.experiments.report import write_report
 from rlc.experiments.schema import CaseConfig, ConfigError, ExperimentConfig
 from rlc.experiments.storage import CaseMeta, read_case, write_case
-from rlc.trajectory import fingerprint, reference_samples
 from rlc.sim.results import RunResult
-from rlc.sim.runner import RunInterrupted, simulate
+from rlc.sim.runner import RunInterrupted, RunStart, simulate
+from rlc.trajectory import fingerprint, reference_samples
 
 Progress = Callable[[str, int, int, float], None]
 """``progress(case, done, total, current_max_error)``: called with ``done = 0`` when a case starts, then after
@@ -71,7 +71,7 @@ def load_resume(resume_dir: Path, name: str, setup: CaseSetup) -> Resume:
     if not path.exists():
         raise ConfigError(f"--resume {resume_dir}", f"no saved case {name!r} ({path} does not exist)")
     saved = read_case(path)
-    shape = (setup.n_samples, setup.partition.n_learned)
+    shape = setup.controller.memory_shape(setup.n_samples, setup.partition)
     memory = saved["memory_final"]
     if memory.shape != shape:
         raise ConfigError(f"--resume {resume_dir}",
@@ -97,39 +97,38 @@ def run_case(name: str, case: CaseConfig, setup: CaseSetup, out_dir: Path, *, re
     started = time.perf_counter()
     status, message = "completed", f"{name}: completed {total} iteration(s)"
     try:
-        result: RunResult = simulate(
-            setup.plant, setup.partition, setup.trajectory, controller=setup.controller, mode=case.run.mode,
-            iterations=total, options=setup.options, initial_state_error=setup.initial_state_error,
-            memory=resume.memory if resume else None,
-            initial_state=resume.state if resume and case.run.mode != "reset" else None,
-            start_iteration=resume.next_iteration if resume else 0,
-            truth=setup.truth, keep_every=case.run.keep_every, on_iteration=report,
-        )
+        start = RunStart(resume.memory, resume.state if case.run.mode != "reset" else None,
+                         resume.next_iteration) if resume else None
+        result: RunResult = simulate(setup.plant, setup.partition, setup.trajectory, iterations=total, start=start,
+                                     on_iteration=report, **setup.simulate_kwargs())
     except DivergenceError as error:
         result, status, message = error.result, "diverged", f"{name}: {error}"
     except RunInterrupted as error:
         result, status, message = error.result, "interrupted", f"{name}: {error}"
     elapsed = time.perf_counter() - started
+    names = setup.partition.parameter_names() if hasattr(setup.partition, "parameter_names") else ()
     meta = CaseMeta(name, case.run.mode, status, setup.trajectory.duration, _fingerprint(setup),
-                    setup.plant.n_channels, case.run.epsilon_rad, elapsed)
+                    setup.plant.signals, case.run.epsilon, elapsed,
+                    names if setup.controller.learns_over_time(setup.n_samples, setup.partition) else ())
     gamma = setup.truth.gamma(np.arange(setup.n_samples) * setup.options.sample_period) if setup.truth else None
     write_case(out_dir / name, result, meta, gamma_true=gamma)
     return status, message
 
 
 def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str | Path | None = None,
-                   progress: Progress | None = None) -> Outcome:
-    """Validate, run and save every case, then draw figures and write ``report.md`` and ``config.toml``."""
-    outcome = run_cases(config, out_dir, resume_dir=resume_dir, progress=progress)
+                   progress: Progress | None = None, setups: dict[str, CaseSetup] | None = None) -> Outcome:
+    """Validate, run and save every case, then draw figures and write ``report.md`` and ``config.toml``.
+    ``setups`` are the cases already built by :func:`validate` (built here otherwise)."""
+    outcome = run_cases(config, out_dir, resume_dir=resume_dir, progress=progress, setups=setups)
     finish(Path(out_dir), list(outcome.statuses), config)
     return outcome
 
 
 def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str | Path | None = None,
-              progress: Progress | None = None) -> Outcome:
+              progress: Progress | None = None, setups: dict[str, CaseSetup] | None = None) -> Outcome:
     """Validate, run and save every case (``config.toml`` and the case folders), without figures or report."""
     out_dir = Path(out_dir)
-    setups = validate(config)
+    setups = validate(config) if setups is None else setups
     resumes = {name: load_resume(Path(resume_dir), name, setup) for name, setup in setups.items()} if resume_dir \
         else {}
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -41,7 +41,7 @@ def plot_max_error(case: str, data: dict, folder: Path) -> Path:
     figure, axes = plt.subplots(1, n, figsize=(5.2 * n, 3.6), squeeze=False)
     for j, axis in enumerate(axes[0]):
         axis.semilogy(iterations, errors[:, j], marker="o", markersize=2.5, linewidth=1.2, label=f"joint {j + 1}")
-        axis.axhline(attrs["epsilon_rad"], color="k", linestyle="--", linewidth=0.9, label="ε")
+        axis.axhline(attrs["epsilon"], color="k", linestyle="--", linewidth=0.9, label="ε")
         axis.set_xlabel(_iteration_axis(attrs["mode"]))
         axis.set_ylabel(f"max |e{j + 1}| (rad)")
         axis.grid(True, which="both", alpha=0.3)
@@ -133,7 +133,7 @@ def plot_summary(cases: dict[str, dict], folder: Path) -> Path:
         if len(m["iteration"]):
             axis.semilogy(m["iteration"], m["max_abs_e"].max(axis=1), styles[index % len(styles)], label=case,
                           linewidth=1.3)
-    epsilons = {data["attrs"]["epsilon_rad"] for data in cases.values()}
+    epsilons = {data["attrs"]["epsilon"] for data in cases.values()}
     for epsilon in epsilons:
         axis.axhline(epsilon, color="k", linestyle="--", linewidth=0.9)
     axis.set_xlabel("iteration (period)")

@@ -18,7 +18,7 @@ def verdict(data: dict) -> str:
     if attrs["status"] != "completed":
         return attrs["status"]
     worst = m["max_abs_e"].max(axis=1)
-    epsilon = attrs["epsilon_rad"]
+    epsilon = attrs["epsilon"]
     best = worst.min()
     recent = float(np.median(worst[-5:]))
     if recent <= 2.0 * best:
@@ -39,7 +39,7 @@ def _row(case: str, data: dict) -> str:
         chosen.append(int(iterations[-1]))
     index = {int(v): k for k, v in enumerate(iterations)}
     errors = ", ".join(f"{i}: {worst[index[i]]:.2e}" for i in chosen)
-    below = np.flatnonzero(worst < attrs["epsilon_rad"])
+    below = np.flatnonzero(worst < attrs["epsilon"])
     first = str(int(iterations[below[0]])) if below.size else "never"
     u = m["max_abs_u"]
     return (f"| {case} | {attrs['mode']} | {len(iterations)} | {errors} | {first} | {u[0]:.2f} | {u[-1]:.2f} | "

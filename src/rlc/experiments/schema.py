@@ -1,27 +1,42 @@
 """Experiment configs: TOML files validated with pydantic before anything runs.
 
 A config has a base (the sections ``[plant]``, ``[partition]``, ``[trajectory]``, ``[controller]``, ``[run]``,
-``[disturbance]``) and named ``[cases.<name>]`` that override any key of those sections. Every case is merged
-onto the base and validated on its own; an error names the key path (``cases.align.run.mode: ...``).
+``[disturbance]``, ``[actuator]``) and named ``[cases.<name>]`` that override any key of those sections. Every
+case is merged onto the base and validated on its own; an error names the key path
+(``cases.align.run.mode: ...``) and, for an unknown key, the closest valid one.
 
-Units are those of the library (rad, s, N·m, kg, m) unless a key names its own (``amplitude_deg``).
+``[plant]``, ``[partition]``, ``[trajectory]`` and ``[controller]`` are unions discriminated by ``kind``: each kind
+takes its own keys. ``plant.kind`` defaults to ``"two_link"``, ``partition.kind`` to the plant's kind,
+``trajectory.kind`` to ``"sine_cubed"``, ``controller.kind`` to ``"rlc"``. A case that changes a section's
+``kind`` replaces that section of the base instead of merging into it.
+
+Defaults come from the library's own dataclasses (one source). Units are those of the plant's channels (rad,
+s, N·m, kg, m for the arms) unless a key names its own (``amplitude_deg``, ``sample_period_s``).
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
+import difflib
 import math
 import re
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, Union
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
+
+from rlc.control.baselines import ILCGains, TwoLinkAdaptive, TwoLinkComputedTorque
+from rlc.control.rlc import RLCGains
+from rlc.models.two_link import TwoLinkParameters
 
 CASE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-SECTIONS = ("plant", "partition", "trajectory", "controller", "run", "disturbance")
+SECTIONS = ("plant", "partition", "trajectory", "controller", "run", "disturbance", "actuator")
+ROBOT_PLANTS = ("two_link", "serial")
+"""Plant kinds whose output is joint angles: ``run.epsilon_rad`` is accepted for them."""
 
 
 class ConfigError(ValueError):
@@ -33,231 +48,436 @@ class ConfigError(ValueError):
         self.reason = reason
 
 
+def default_of(cls: type, name: str) -> Any:
+    """The default of field ``name`` of the dataclass ``cls``: the library is the one source of defaults."""
+    field = {f.name: f for f in dataclasses.fields(cls)}[name]
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    return field.default_factory()  # type: ignore[misc]
+
+
+def key(default: Any, description: str, unit: str = "", **constraints: Any) -> Any:
+    """A config key: default, one-line description and unit (shown by ``rlc config schema``)."""
+    extra = {"unit": unit} if unit else {}
+    return Field(default, description=description, json_schema_extra=extra, **constraints)
+
+
+Finite = {"allow_inf_nan": False}
+
+
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-Pair = tuple[float, float]
-NonNegative = Field(ge=0.0, allow_inf_nan=False)
+FAMILIES: dict[str, list[type[BaseModel]]] = {}
+"""The member models of each section that is a union by ``kind``."""
+
+
+class _Kinded(_Section):
+    """A member of a union by ``kind``: a key of a sibling kind is named as such."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _sibling_keys(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        section = next((name for name, members in FAMILIES.items() if cls in members), None)
+        if section is None:
+            return data
+        own = set(cls.model_fields)
+        kind = cls.model_fields["kind"].default
+        for name in data:
+            if name in own:
+                continue
+            owner = next((m.model_fields["kind"].default for m in FAMILIES[section] if name in m.model_fields), None)
+            if owner is not None and section == "plant":
+                raise ValueError(f"{name!r} belongs to {section} kind {owner!r}, not {kind!r}")
+            if owner is not None:
+                raise ValueError(f"{name!r} is not a key of {section} kind {kind!r} (it takes "
+                                 f"{sorted(own - {'kind'})}; {name!r} belongs to kind {owner!r})")
+        return data
+
+
+# --- plant -------------------------------------------------------------------------------------------------
+
+def _arm(name: str) -> Any:
+    value = default_of(TwoLinkParameters, name)
+    units = {"m1": "kg", "m2": "kg", "l1": "m", "l2": "m", "lc1": "m", "lc2": "m", "inertia1": "kg·m²",
+             "inertia2": "kg·m²", "f_c": "N·m", "f_s": "N·m", "f_v": "N·m·s/rad", "theta_s": "rad/s",
+             "delta_s": "", "gravity": "m/s²"}
+    descriptions = {"m1": "mass of link 1", "m2": "mass of link 2", "l1": "length of link 1",
+                    "l2": "length of link 2 (does not enter the dynamics)", "lc1": "joint 1 to the centre of mass of link 1",
+                    "lc2": "joint 2 to the centre of mass of link 2", "inertia1": "inertia of link 1 about its centre of mass",
+                    "inertia2": "inertia of link 2 about its centre of mass", "f_c": "Coulomb friction level",
+                    "f_s": "static friction level (>= f_c)", "f_v": "viscous friction",
+                    "theta_s": "Stribeck velocity", "delta_s": "Stribeck exponent", "gravity": "gravitational acceleration"}
+    positive = name in ("m1", "m2", "l1", "l2", "theta_s", "delta_s")
+    return key(value, descriptions[name], units[name], **({"gt": 0.0} if positive else {"ge": 0.0}), le=1e6, **Finite)
 
 
 class TwoLinkParametersConfig(_Section):
-    """Physical parameters of the two-link arm (paper §6 defaults); masses kg, lengths m, inertias kg·m²,
-    friction N·m (``f_v`` N·m·s/rad), ``theta_s`` rad/s, ``gravity`` m/s²."""
+    """Physical parameters of the two-link arm (the paper's by default)."""
 
-    m1: float = Field(4.0, gt=0.0, allow_inf_nan=False)
-    m2: float = Field(3.0, gt=0.0, allow_inf_nan=False)
-    l1: float = Field(0.5, gt=0.0, allow_inf_nan=False)
-    l2: float = Field(0.5, gt=0.0, allow_inf_nan=False)
-    lc1: float = Field(0.3, ge=0.0, allow_inf_nan=False)
-    lc2: float = Field(0.25, ge=0.0, allow_inf_nan=False)
-    inertia1: float = Field(0.4, ge=0.0, allow_inf_nan=False)
-    inertia2: float = Field(0.25, ge=0.0, allow_inf_nan=False)
-    f_c: float = Field(3.5, ge=0.0, allow_inf_nan=False)
-    f_s: float = Field(3.65, ge=0.0, allow_inf_nan=False)
-    f_v: float = Field(1.06, ge=0.0, allow_inf_nan=False)
-    theta_s: float = Field(0.1, gt=0.0, allow_inf_nan=False)
-    delta_s: float = Field(0.05, gt=0.0, allow_inf_nan=False)
-    gravity: float = Field(9.81, ge=0.0, allow_inf_nan=False)
-
-
-PLANT_KEYS = {
-    "two_link": {"friction", "parameters", "true_scale"},
-    "normal_form": {"system"},
-    "serial": {"robot", "lock", "engine", "integrator", "joint_damping", "joint_frictionloss", "joint_armature"},
-}
-"""The keys each plant kind takes (besides ``kind``)."""
+    m1: float = _arm("m1")
+    m2: float = _arm("m2")
+    l1: float = _arm("l1")
+    l2: float = _arm("l2")
+    lc1: float = _arm("lc1")
+    lc2: float = _arm("lc2")
+    inertia1: float = _arm("inertia1")
+    inertia2: float = _arm("inertia2")
+    f_c: float = _arm("f_c")
+    f_s: float = _arm("f_s")
+    f_v: float = _arm("f_v")
+    theta_s: float = _arm("theta_s")
+    delta_s: float = _arm("delta_s")
+    gravity: float = _arm("gravity")
 
 
-class PlantConfig(_Section):
-    """The plant: its nominal parameters (what the designer believes) and, in ``true_scale``, factors applied to
-    the truth only (a model mismatch no controller knows, e.g. ``true_scale = { m2 = 1.5 }``)."""
+class TwoLinkPlantConfig(_Kinded):
+    """The paper's two-link arm: nominal parameters (what the designer believes) and, in ``true_scale``,
+    factors applied to the truth only (a model mismatch no controller knows, e.g. ``true_scale = { m2 = 1.5 }``)."""
 
-    kind: Literal["two_link", "normal_form", "serial"] = "two_link"
-    friction: Literal["paper", "stribeck"] = "paper"
-    parameters: TwoLinkParametersConfig = TwoLinkParametersConfig()
-    true_scale: dict[str, float] = Field(default_factory=dict)
-    system: str | None = Field(None, description="normal_form: 'package.module:attribute' or 'file.py:attribute'")
-    robot: str | None = Field(None, description="serial: 'panda', 'ur5', 'double_pendulum' or a URDF path")
-    lock: list[str] | None = Field(None, description="serial: joints to lock (default: the robot's)")
-    engine: Literal["mujoco", "pinocchio"] = Field("mujoco", description="serial: the simulating engine")
-    integrator: Literal["RK4", "Euler", "implicit", "implicitfast"] = "implicitfast"
-    joint_damping: float | list[float] = Field(0.0, description="serial: viscous joint friction, N·m·s/rad")
-    joint_frictionloss: float | list[float] = Field(0.0, description="serial: dry joint friction, N·m")
-    joint_armature: float | list[float] = Field(0.0, description="serial, MuJoCo only: rotor inertia, kg·m²")
-
-    @model_validator(mode="after")
-    def _kind_keys(self) -> "PlantConfig":
-        own = PLANT_KEYS
-        foreign = sorted(self.model_fields_set - own[self.kind] - {"kind"})
-        if foreign:
-            owner = next(kind for kind, keys in own.items() if foreign[0] in keys)
-            raise ValueError(f"{foreign[0]!r} belongs to plant kind {owner!r}, not {self.kind!r}")
-        if self.kind == "normal_form" and self.system is None:
-            raise ValueError("kind 'normal_form' needs system = 'module:attribute' (or 'file.py:attribute')")
-        if self.kind == "serial" and self.robot is None:
-            raise ValueError("kind 'serial' needs robot = 'panda', 'ur5', 'double_pendulum' or a URDF path")
-        return self
-
-    def resolved(self) -> dict[str, Any]:
-        """Only the keys of this kind, for the resolved TOML."""
-        data = self.model_dump(mode="json")
-        return {key: value for key, value in data.items() if key == "kind" or key in PLANT_KEYS[self.kind]}
+    kind: Literal["two_link"] = key("two_link", "plant kind: the paper's two-link arm")
+    friction: Literal["paper", "stribeck"] = key(default_of(TwoLinkParameters, "friction"),
+                                                 "friction model: the paper's unsigned one or a signed Stribeck one")
+    parameters: TwoLinkParametersConfig = key(TwoLinkParametersConfig(), "physical parameters (a table)")
+    true_scale: dict[str, float] = key({}, "factor per parameter applied to the truth only, e.g. { m2 = 1.5 }")
 
     @field_validator("true_scale")
     @classmethod
     def _known_parameters(cls, value: dict[str, float]) -> dict[str, float]:
-        for key, factor in value.items():
-            if key not in TwoLinkParametersConfig.model_fields:
-                raise ValueError(f"unknown parameter {key!r}; choose from {sorted(TwoLinkParametersConfig.model_fields)}")
-            if not (math.isfinite(factor) and factor > 0.0):
-                raise ValueError(f"scale of {key} must be finite and > 0, got {factor}")
+        for name, factor in value.items():
+            if name not in TwoLinkParametersConfig.model_fields:
+                raise ValueError(f"unknown parameter {name!r}{_suggest(name, TwoLinkParametersConfig.model_fields)}; "
+                                 f"choose from {sorted(TwoLinkParametersConfig.model_fields)}")
+            if not (math.isfinite(factor) and 0.0 < factor <= 1e3):
+                raise ValueError(f"scale of {name} must be finite, > 0 and <= 1000, got {factor}")
         return value
 
 
-class PartitionConfig(_Section):
-    """The designer's knowledge: surface coefficient and bounds."""
+class NormalFormPlantConfig(_Kinded):
+    """A system of the class (22) of Section 5, described in Python (``rlc.systems.NormalFormSystem``)."""
 
-    c1: float = Field(2.0, allow_inf_nan=False, description="sliding-surface coefficient, 1/s (Hurwitz: > 0)")
-    coefficients: list[float] | None = Field(
-        None, description="(c_1, ..., c_{m-1}) for a system of order m (replaces c1); Hurwitz")
-    lambda_max: list[float] | Literal["model"] = Field(
-        "model", description="(λ1, λ2) bounds on ‖∂M/∂q_l‖, kg·m²/rad, or 'model' to compute them"
-    )
-    extra_disturbance_bound: Pair = Field((0.0, 0.0), description="added to |d_j| ≤ f_s − f_c, N·m")
-    torque_bound: float | list[float] = Field(1.0, description="serial: bound on the unmodelled torque per joint, N·m")
-    safety: float = Field(1.2, gt=0.0, allow_inf_nan=False, description="serial: factor on the sampled ‖∂M/∂q_l‖")
-
-    @field_validator("lambda_max", "extra_disturbance_bound")
-    @classmethod
-    def _non_negative(cls, value: Pair | list[float] | str) -> Pair | list[float] | str:
-        if isinstance(value, (tuple, list)) and value and (min(value) < 0.0 or not all(map(math.isfinite, value))):
-            raise ValueError(f"entries must be finite and >= 0, got {list(value)}")
-        return value
-
-
-class TrajectoryConfig(_Section):
-    """The desired trajectory."""
-
-    kind: Literal["sine_cubed", "fourier"] = "sine_cubed"
-    amplitude_deg: list[float] = Field([10.0, 10.0], description="θ0 per joint for sine_cubed, degrees")
-    offset_rad: list[float] = Field([-math.pi / 2.0, 0.0], description="constant offset per joint, rad")
-    amplitude: list[float] | None = Field(None, description="sine_cubed amplitude per channel in the channel's "
-                                                             "own unit (replaces amplitude_deg)")
-    offset: list[float] | None = Field(None, description="offset per channel in its own unit (replaces offset_rad)")
-    duration_s: float = Field(1.0, gt=0.0, allow_inf_nan=False, description="task period T_f, s")
-    periodic_extension: bool = Field(False, description="sine_cubed repeated with period T_f (category III)")
-    cosine_rad: list[list[float]] = Field(default_factory=list, description="fourier: (2, K) cosine coefficients")
-    sine_rad: list[list[float]] = Field(default_factory=list, description="fourier: (2, K) sine coefficients")
-
-
-CONTROLLER_KEYS = {
-    "rlc": {"beta_ff", "beta_fb", "switching", "boundary_layer", "learning_law", "robust_part"},
-    "ilc": {"kp", "kd", "learn_p", "learn_d", "q_filter_hz"},
-    "computed_torque": {"kp", "kd", "model_error"},
-    "adaptive": {"kd", "adaptation_gain", "initial", "model_error"},
-}
-"""The keys each controller kind takes (besides ``kind``)."""
-
-
-class ControllerConfig(_Section):
-    """The control law: RLC (eqs. 12, 17, 34) or a baseline (see :mod:`rlc.control.baselines`).
-
-    ``kind`` picks the law; each kind takes only its own keys (:data:`CONTROLLER_KEYS`). Unset gains take the
-    law's defaults. ``model_error`` scales the nominal masses, inertias and friction a model-based law uses
-    (0.2: 20 % too large).
-    """
-
-    kind: Literal["rlc", "ilc", "computed_torque", "adaptive"] = "rlc"
-    beta_ff: float = Field(10.0, ge=0.0, allow_inf_nan=False)
-    beta_fb: float = Field(10.0, ge=0.0, allow_inf_nan=False)
-    switching: Literal["sgn", "sat", "tanh"] = "sat"
-    boundary_layer: float = Field(0.1, gt=0.0, allow_inf_nan=False, description="δ, rad/s")
-    learning_law: Literal["literal", "shifted", "none"] = "shifted"
-    robust_part: Literal["eq17", "linear"] = "eq17"
-    kp: float | None = Field(None, ge=0.0, allow_inf_nan=False)
-    kd: float | None = Field(None, ge=0.0, allow_inf_nan=False)
-    learn_p: float = Field(20.0, ge=0.0, allow_inf_nan=False)
-    learn_d: float = Field(10.0, ge=0.0, allow_inf_nan=False)
-    q_filter_hz: float | None = Field(None, gt=0.0, allow_inf_nan=False)
-    adaptation_gain: float = Field(5.0, ge=0.0, allow_inf_nan=False)
-    initial: Literal["nominal", "zero"] = "nominal"
-    model_error: float = Field(0.0, gt=-1.0, allow_inf_nan=False)
+    kind: Literal["normal_form"] = key("normal_form", "plant kind: a normal-form system (Section 5)")
+    system: str | None = key(None, "'package.module:attribute' or 'file.py:attribute' (relative to the config "
+                                   "file); naming a file runs its code, like an import")
 
     @model_validator(mode="after")
-    def _keys_fit_kind(self) -> "ControllerConfig":
-        foreign = sorted(self.model_fields_set - CONTROLLER_KEYS[self.kind] - {"kind"})
-        if foreign:
-            raise ValueError(f"{foreign[0]!r} is not a key of controller kind {self.kind!r} "
-                             f"(it takes {sorted(CONTROLLER_KEYS[self.kind])})")
+    def _named(self) -> "NormalFormPlantConfig":
+        if not self.system:
+            raise ValueError("kind 'normal_form' needs system = 'module:attribute' (or 'file.py:attribute')")
         return self
 
-    def resolved(self) -> dict[str, Any]:
-        """Only the keys of this kind, for the resolved TOML."""
-        data = self.model_dump(mode="json")
-        return {key: value for key, value in data.items() if key == "kind" or key in CONTROLLER_KEYS[self.kind]}
 
+class SerialPlantConfig(_Kinded):
+    """A serial arm from a URDF, simulated by MuJoCo or Pinocchio."""
+
+    kind: Literal["serial"] = key("serial", "plant kind: a serial arm from a URDF")
+    robot: str | None = key(None, "'panda', 'ur5', 'double_pendulum' or a .urdf path")
+    lock: list[str] | None = key(None, "joints to lock (default: the shipped robot's, e.g. the Panda's fingers)")
+    engine: Literal["mujoco", "pinocchio"] = key("mujoco", "the simulating engine")
+    integrator: Literal["RK4", "Euler", "implicit", "implicitfast"] = key("implicitfast", "MuJoCo's integrator")
+    joint_damping: float | list[float] = key(0.0, "viscous joint friction, unknown to the partition", "N·m·s/rad")
+    joint_frictionloss: float | list[float] = key(0.0, "dry joint friction, unknown to the partition", "N·m")
+    joint_armature: float | list[float] = key(0.0, "rotor inertia (MuJoCo only), unknown to the partition", "kg·m²")
+
+    @model_validator(mode="after")
+    def _named(self) -> "SerialPlantConfig":
+        if not self.robot:
+            raise ValueError("kind 'serial' needs robot = 'panda', 'ur5', 'double_pendulum' or a URDF path")
+        return self
+
+    @field_validator("joint_damping", "joint_frictionloss", "joint_armature")
+    @classmethod
+    def _non_negative(cls, value: float | list[float]) -> float | list[float]:
+        values = value if isinstance(value, list) else [value]
+        if not values or not all(math.isfinite(v) and 0.0 <= v <= 1e6 for v in values):
+            raise ValueError(f"entries must be finite, >= 0 and <= 1e6, got {value}")
+        return value
+
+
+def _kind_of(default: str):
+    def kind(value: Any) -> str:
+        if isinstance(value, dict):
+            return value.get("kind", default)
+        return getattr(value, "kind", default)
+    return kind
+
+
+FAMILIES["plant"] = [TwoLinkPlantConfig, NormalFormPlantConfig, SerialPlantConfig]
+PlantConfig = Annotated[
+    Union[Annotated[TwoLinkPlantConfig, Tag("two_link")], Annotated[NormalFormPlantConfig, Tag("normal_form")],
+          Annotated[SerialPlantConfig, Tag("serial")]],
+    Discriminator(_kind_of("two_link")),
+]
+
+
+# --- partition -----------------------------------------------------------------------------------------------
+
+class _Surface(_Kinded):
+    c1: float = key(2.0, "sliding-surface coefficient of σ = c1 e + ė (Hurwitz: > 0)", "1/s", **Finite)
+    coefficients: list[float] | None = key(None, "(c_1, ..., c_{m-1}) of σ for a system of order m (replaces c1); "
+                                                 "Hurwitz")
+
+
+def _non_negative_list(value: Any) -> Any:
+    if isinstance(value, (tuple, list)) and value and (min(value) < 0.0 or not all(map(math.isfinite, value))):
+        raise ValueError(f"entries must be finite and >= 0, got {list(value)}")
+    return value
+
+
+class TwoLinkPartitionConfig(_Surface):
+    """The designer's knowledge of the two-link arm: surface and bounds (eqs. 30–33)."""
+
+    kind: Literal["two_link"] = key("two_link", "partition kind (default: the plant's)")
+    lambda_max: list[float] | Literal["model"] = key("model", "bounds (λ1, λ2) on ‖∂M/∂q_l‖, or 'model' to compute "
+                                                              "them from the nominal parameters", "kg·m²/rad")
+    extra_disturbance_bound: list[float] = key([0.0, 0.0], "added per joint to |d_j| <= f_s − f_c in l_g", "N·m")
+
+    _check = field_validator("lambda_max", "extra_disturbance_bound")(classmethod(lambda cls, v: _non_negative_list(v)))
+
+
+class NormalFormPartitionConfig(_Surface):
+    """A normal-form system's partition: its knowledge is in the system; the config chooses the surface."""
+
+    kind: Literal["normal_form"] = key("normal_form", "partition kind (default: the plant's)")
+
+
+class SerialPartitionConfig(_Surface):
+    """The regressor partition of a serial arm (from its Pinocchio model)."""
+
+    kind: Literal["serial"] = key("serial", "partition kind (default: the plant's)")
+    lambda_max: list[float] | Literal["model"] = key("model", "bounds λ_l on ‖∂M/∂q_l‖ per joint, or 'model' "
+                                                              "(sampled over the joint range × safety)", "kg·m²/rad")
+    torque_bound: float | list[float] = key(1.0, "bound on the torque the partition does not model, per joint",
+                                            "N·m")
+    safety: float = key(1.2, "factor on the sampled max ‖∂M/∂q_l‖", gt=0.0, le=100.0, **Finite)
+
+    _check = field_validator("lambda_max")(classmethod(lambda cls, v: _non_negative_list(v)))
+
+    @field_validator("torque_bound")
+    @classmethod
+    def _bound(cls, value: float | list[float]) -> float | list[float]:
+        values = value if isinstance(value, list) else [value]
+        if not values or not all(math.isfinite(v) and 0.0 <= v <= 1e6 for v in values):
+            raise ValueError(f"entries must be finite, >= 0 and <= 1e6, got {value}")
+        return value
+
+
+FAMILIES["partition"] = [TwoLinkPartitionConfig, NormalFormPartitionConfig, SerialPartitionConfig]
+PartitionConfig = Annotated[
+    Union[Annotated[TwoLinkPartitionConfig, Tag("two_link")], Annotated[NormalFormPartitionConfig, Tag("normal_form")],
+          Annotated[SerialPartitionConfig, Tag("serial")]],
+    Discriminator(_kind_of("two_link")),
+]
+
+
+# --- trajectory ----------------------------------------------------------------------------------------------
+
+class _Trajectory(_Kinded):
+    offset_rad: list[float] = key([-math.pi / 2.0, 0.0], "constant offset per channel", "rad")
+    offset: list[float] | None = key(None, "offset per channel in the channel's own unit (replaces offset_rad)")
+    duration_s: float = key(1.0, "task period T_f", "s", gt=0.0, le=1e5, **Finite)
+
+
+class SineCubedConfig(_Trajectory):
+    """The paper's profile ``θ0 sin³(πt/T_f) + offset``."""
+
+    kind: Literal["sine_cubed"] = key("sine_cubed", "trajectory kind: θ0 sin³(πt/T_f) + offset")
+    amplitude_deg: list[float] = key([10.0, 10.0], "θ0 per channel", "deg")
+    amplitude: list[float] | None = key(None, "θ0 per channel in the channel's own unit (replaces amplitude_deg)")
+    periodic_extension: bool = key(False, "repeat the profile with period T_f (category III, for repetitive mode)")
+
+
+class FourierConfig(_Trajectory):
+    """A smooth periodic trajectory ``offset + Σ_k a_k cos(kωt) + b_k sin(kωt)``."""
+
+    kind: Literal["fourier"] = key("fourier", "trajectory kind: a Fourier series of period T_f")
+    cosine_rad: list[list[float]] = key([], "(n, K) cosine coefficients", "rad")
+    sine_rad: list[list[float]] = key([], "(n, K) sine coefficients", "rad")
+
+
+FAMILIES["trajectory"] = [SineCubedConfig, FourierConfig]
+TrajectoryConfig = Annotated[
+    Union[Annotated[SineCubedConfig, Tag("sine_cubed")], Annotated[FourierConfig, Tag("fourier")]],
+    Discriminator(_kind_of("sine_cubed")),
+]
+
+
+# --- controller ----------------------------------------------------------------------------------------------
+
+class RLCConfig(_Kinded):
+    """The RLC law (eqs. 11, 12, 17, 34)."""
+
+    kind: Literal["rlc"] = key("rlc", "controller kind: robust learning control")
+    beta_ff: float = key(default_of(RLCGains, "beta_ff"), "learning gain β_ff", ge=0.0, le=1e6, **Finite)
+    beta_fb: float = key(default_of(RLCGains, "beta_fb"), "feedback gain β_fb", ge=0.0, le=1e6, **Finite)
+    switching: Literal["sgn", "sat", "tanh"] = key(default_of(RLCGains, "switching"), "switching function of the "
+                                                   "robust term")
+    boundary_layer: float = key(default_of(RLCGains, "boundary_layer"), "δ of sat(σ/δ) or tanh(σ/δ), in the unit "
+                                "of σ", gt=0.0, le=1e6, **Finite)
+    learning_law: Literal["literal", "shifted", "none"] = key(default_of(RLCGains, "learning_law"),
+                                                              "'shifted' (sampled-data), 'literal' (the paper's) "
+                                                              "or 'none'")
+    robust_part: Literal["eq17", "linear"] = key(default_of(RLCGains, "robust_part"),
+                                                 "'eq17' in full, or 'linear' (β_fb σ alone: learning alone)")
+
+
+class ILCConfig(_Kinded):
+    """Classical ILC with PD feedback (baseline)."""
+
+    kind: Literal["ilc"] = key("ilc", "controller kind: P/PD-type iterative learning control")
+    kp: float = key(default_of(ILCGains, "kp"), "proportional feedback gain", "N·m/rad", ge=0.0, le=1e6, **Finite)
+    kd: float = key(default_of(ILCGains, "kd"), "derivative feedback gain", "N·m·s/rad", ge=0.0, le=1e6, **Finite)
+    learn_p: float = key(default_of(ILCGains, "learn_p"), "learning gain on e", ge=0.0, le=1e6, **Finite)
+    learn_d: float = key(default_of(ILCGains, "learn_d"), "learning gain on ė (0: P-type)", ge=0.0, le=1e6, **Finite)
+    q_filter_hz: float | None = key(default_of(ILCGains, "q_filter_hz"), "zero-phase Q-filter cut-off (none if "
+                                    "unset)", "Hz", gt=0.0, **Finite)
+
+
+class ComputedTorqueConfig(_Kinded):
+    """Computed torque with a nominal model (baseline, two-link arm)."""
+
+    kind: Literal["computed_torque"] = key("computed_torque", "controller kind: computed torque")
+    kp: float = key(default_of(TwoLinkComputedTorque, "kp"), "outer-loop gain", "1/s²", ge=0.0, le=1e6, **Finite)
+    kd: float = key(default_of(TwoLinkComputedTorque, "kd"), "outer-loop gain", "1/s", ge=0.0, le=1e6, **Finite)
+    model_error: float = key(0.0, "scales the nominal masses, inertias and friction (0.2: 20 % too large)", gt=-1.0,
+                             le=100.0, **Finite)
+
+
+class AdaptiveConfig(_Kinded):
+    """Slotine–Li adaptive control (baseline, two-link arm)."""
+
+    kind: Literal["adaptive"] = key("adaptive", "controller kind: Slotine–Li adaptive control")
+    kd: float = key(default_of(TwoLinkAdaptive, "kd"), "K_D", "N·m·s/rad", ge=0.0, le=1e6, **Finite)
+    adaptation_gain: float = key(default_of(TwoLinkAdaptive, "adaptation_gain"), "Γ = adaptation_gain · I",
+                                 ge=0.0, le=1e6, **Finite)
+    initial: Literal["nominal", "zero"] = key("nominal", "θ̂ at the first iteration: the nominal model or zeros")
+    model_error: float = key(0.0, "scales the nominal masses, inertias and friction", gt=-1.0, le=100.0, **Finite)
+
+
+FAMILIES["controller"] = [RLCConfig, ILCConfig, ComputedTorqueConfig, AdaptiveConfig]
+ControllerConfig = Annotated[
+    Union[Annotated[RLCConfig, Tag("rlc")], Annotated[ILCConfig, Tag("ilc")],
+          Annotated[ComputedTorqueConfig, Tag("computed_torque")], Annotated[AdaptiveConfig, Tag("adaptive")]],
+    Discriminator(_kind_of("rlc")),
+]
+
+
+# --- run, disturbance, actuator ------------------------------------------------------------------------------
 
 class RunConfig(_Section):
     """Mode, length and sampling of a run."""
 
-    mode: Literal["reset", "align", "repetitive"] = "reset"
-    iterations: int = Field(50, ge=1, le=1_000_000)
-    sample_period_s: float = Field(1e-3, gt=0.0, le=1.0, allow_inf_nan=False)
-    substeps: int = Field(2, ge=1, le=1000)
-    epsilon_rad: float = Field(0.05, gt=0.0, allow_inf_nan=False, description="tracking accuracy ε, rad")
-    state_limit: float = Field(1e3, gt=0.0, allow_inf_nan=False)
-    input_limit: float = Field(1e6, gt=0.0, allow_inf_nan=False, description="N·m")
-    torque_limit: Pair | None = Field(None, description="actuator saturation per joint, N·m")
-    limit_known: bool = Field(False, description="whether the law knows the torque limit")
-    keep_every: int = Field(1, ge=0, description="store signals of every k-th iteration, the first and the last (0: none)")
+    mode: Literal["reset", "align", "repetitive"] = key("reset", "iterative with resetting, with alignment, or "
+                                                                 "repetitive")
+    iterations: int = key(50, "trials (periods) to run", ge=1, le=1_000_000)
+    sample_period_s: float = key(1e-3, "controller sampling period T_s (zero-order hold)", "s", gt=0.0, le=1.0,
+                                 **Finite)
+    substeps: int = key(2, "RK4 steps per sample", ge=1, le=1000)
+    epsilon: float = key(0.05, "tracking accuracy ε, in the output's unit (epsilon_rad: the same, for robots)",
+                         gt=0.0, le=1e6, **Finite)
+    state_limit: float = key(1e3, "a state beyond this is divergence", gt=0.0, le=1e12, **Finite)
+    input_limit: float = key(1e6, "a commanded input beyond this is divergence", gt=0.0, le=1e12, **Finite)
+    keep_every: int = key(1, "store the signals of every k-th iteration, the first and the last (0: none)", ge=0,
+                          le=1_000_000)
 
-    @field_validator("torque_limit")
-    @classmethod
-    def _positive(cls, value: Pair | None) -> Pair | None:
-        if value is not None and (min(value) <= 0.0 or not all(map(math.isfinite, value))):
-            raise ValueError(f"entries must be finite and > 0, got {list(value)}")
-        return value
+
+def _finite_non_negative(value: list[float] | None) -> list[float] | None:
+    if value is not None and (not value or min(value) < 0.0 or not all(math.isfinite(v) and v <= 1e6 for v in value)):
+        raise ValueError(f"entries must be finite, >= 0 and <= 1e6, got {value}")
+    return value
 
 
 class DisturbanceConfig(_Section):
-    """Non-repeatable effects: an external joint torque and initial-state errors."""
+    """Non-repeatable effects: an external joint torque (two-link arm) and initial-state errors."""
 
-    torque_amplitude: Pair = Field((0.0, 0.0), description="|τ_j| bound, N·m")
-    torque_frequency_hz: float = Field(1.0, ge=0.0, allow_inf_nan=False)
-    torque_repeatable: bool = False
-    initial_state_error: tuple[float, float, float, float] | None = Field(
-        None, description="fixed error of x(0) = [q1, q2, q̇1, q̇2] (rad, rad/s), every trial"
-    )
-    initial_state_error_bound: tuple[float, float, float, float] | None = Field(
-        None, description="uniform random error within ±bound, drawn afresh every trial (seeded)"
-    )
+    torque_amplitude: list[float] | None = key(None, "|τ_j| bound of an external torque per joint (two-link arm)",
+                                               "N·m")
+    torque_frequency_hz: float = key(1.0, "frequency of the external torque", "Hz", ge=0.0, le=1e4, **Finite)
+    torque_repeatable: bool = key(False, "the same torque phases every iteration (false: fresh ones)")
+    initial_state_error: list[float] | None = key(None, "fixed error of x(0), one entry per state (m n), every trial")
+    initial_state_error_bound: list[float] | None = key(None, "uniform random error of x(0) within ±bound (m n "
+                                                              "entries), drawn afresh every trial (seeded)")
 
-    @field_validator("torque_amplitude", "initial_state_error_bound")
+    _check = field_validator("torque_amplitude", "initial_state_error_bound")(
+        classmethod(lambda cls, v: _finite_non_negative(v)))
+
+    @field_validator("initial_state_error")
     @classmethod
-    def _non_negative(cls, value: tuple[float, ...] | None) -> tuple[float, ...] | None:
-        if value is not None and (min(value) < 0.0 or not all(map(math.isfinite, value))):
-            raise ValueError(f"entries must be finite and >= 0, got {list(value)}")
+    def _finite(cls, value: list[float] | None) -> list[float] | None:
+        if value is not None and not all(math.isfinite(v) and abs(v) <= 1e6 for v in value):
+            raise ValueError(f"entries must be finite and within ±1e6, got {value}")
+        return value
+
+
+class ActuatorConfig(_Section):
+    """The actuator between controller and plant, and what the controller knows of it."""
+
+    torque_limit: float | list[float] | None = key(None, "saturation per channel (one value or n), in the input's "
+                                                         "unit; none if unset")
+    limit_known: bool = key(False, "whether the law knows the limit (learning laws skip saturated samples)")
+
+    @field_validator("torque_limit")
+    @classmethod
+    def _positive(cls, value: float | list[float] | None) -> float | list[float] | None:
+        values = value if isinstance(value, list) else [value]
+        if value is not None and (not values or not all(math.isfinite(v) and 0.0 < v <= 1e9 for v in values)):
+            raise ValueError(f"entries must be finite and > 0, got {value}")
         return value
 
 
 class CaseConfig(_Section):
     """One fully resolved case."""
 
-    plant: PlantConfig = PlantConfig()
-    partition: PartitionConfig = PartitionConfig()
-    trajectory: TrajectoryConfig = TrajectoryConfig()
-    controller: ControllerConfig = ControllerConfig()
-    run: RunConfig = RunConfig()
-    disturbance: DisturbanceConfig = DisturbanceConfig()
+    plant: PlantConfig = key(TwoLinkPlantConfig(), "the truth the simulator integrates")
+    partition: PartitionConfig = key(TwoLinkPartitionConfig(), "what the designer knows")
+    trajectory: TrajectoryConfig = key(SineCubedConfig(), "the desired trajectory")
+    controller: ControllerConfig = key(RLCConfig(), "the control law")
+    run: RunConfig = key(RunConfig(), "mode, length and sampling")
+    disturbance: DisturbanceConfig = key(DisturbanceConfig(), "non-repeatable effects")
+    actuator: ActuatorConfig = key(ActuatorConfig(), "saturation and what the law knows of it")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _kinds_and_aliases(cls, data: Any) -> Any:
+        """The partition's kind follows the plant's; ``run.epsilon_rad`` is ``run.epsilon`` for robots."""
+        if not isinstance(data, dict):
+            return data
+        data = dict(data)
+        plant = data.get("plant", {})
+        plant_kind = plant.get("kind", "two_link") if isinstance(plant, dict) else getattr(plant, "kind", "two_link")
+        partition = data.get("partition")
+        if partition is None:
+            data["partition"] = {"kind": plant_kind}
+        elif isinstance(partition, dict) and "kind" not in partition:
+            data["partition"] = {**partition, "kind": plant_kind}
+        run = data.get("run")
+        if isinstance(run, dict) and "epsilon_rad" in run:
+            run = dict(run)
+            if plant_kind not in ROBOT_PLANTS:
+                raise ValueError("run.epsilon_rad is for robot plants; this plant's outputs have their own unit: "
+                                 "use run.epsilon")
+            if "epsilon" in run:
+                raise ValueError("give run.epsilon or run.epsilon_rad, not both")
+            run["epsilon"] = run.pop("epsilon_rad")
+            data["run"] = run
+        return data
+
+    @model_validator(mode="after")
+    def _partition_fits_plant(self) -> "CaseConfig":
+        if self.partition.kind != self.plant.kind:
+            raise ValueError(f"partition kind {self.partition.kind!r} does not fit plant kind {self.plant.kind!r}")
+        return self
 
 
 class ExperimentConfig(_Section):
     """A whole experiment: its name, seed and resolved cases (in run order)."""
 
-    name: str = Field("experiment", min_length=1)
-    description: str = ""
-    seed: int = 0
+    name: str = key("experiment", "the experiment's name: the output folder runs/<name>", min_length=1)
+    description: str = key("", "one line for the report")
+    seed: int = key(0, "seeds every random draw (disturbance phases, initial-state errors)")
     cases: dict[str, CaseConfig]
 
     def to_toml(self) -> str:
@@ -266,9 +486,7 @@ class ExperimentConfig(_Section):
             "name": self.name,
             "description": self.description,
             "seed": self.seed,
-            "cases": {name: _plain({**case.model_dump(mode="json"), "plant": case.plant.resolved(),
-                                    "controller": case.controller.resolved()})
-                      for name, case in self.cases.items()},
+            "cases": {name: _plain(case.model_dump(mode="json")) for name, case in self.cases.items()},
         }
         return tomli_w.dumps(data)
 
@@ -282,26 +500,77 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+KIND_SECTIONS = ("plant", "partition", "trajectory", "controller")
+
+
+def _deep_merge(base: dict[str, Any], override: dict[str, Any], *, top: bool = False) -> dict[str, Any]:
+    """``override`` merged onto ``base``; at the top level a section whose ``kind`` changes is replaced."""
     merged = copy.deepcopy(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = _deep_merge(merged[key], value)
+    for name, value in override.items():
+        current = merged.get(name)
+        if top and name in KIND_SECTIONS and isinstance(value, dict) and isinstance(current, dict) \
+                and "kind" in value and value["kind"] != current.get("kind", value["kind"]):
+            merged[name] = copy.deepcopy(value)
+        elif isinstance(value, dict) and isinstance(current, dict):
+            merged[name] = _deep_merge(current, value)
         else:
-            merged[key] = copy.deepcopy(value)
+            merged[name] = copy.deepcopy(value)
     return merged
+
+
+def _suggest(name: str, options: Any) -> str:
+    """`` (did you mean 'x'?)`` for the closest valid key, or nothing."""
+    close = difflib.get_close_matches(str(name), [str(o) for o in options], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+_UNION_TAGS = {"two_link", "normal_form", "serial", "sine_cubed", "fourier", "rlc", "ilc", "computed_torque",
+               "adaptive"}
+
+
+def _model_at(path: tuple[Any, ...]) -> type[BaseModel] | None:
+    """The pydantic model whose keys are valid at ``path`` (tags of unions included), if any."""
+    models: dict[str, type[BaseModel]] = {
+        "plant.two_link": TwoLinkPlantConfig, "plant.normal_form": NormalFormPlantConfig,
+        "plant.serial": SerialPlantConfig, "partition.two_link": TwoLinkPartitionConfig,
+        "partition.normal_form": NormalFormPartitionConfig, "partition.serial": SerialPartitionConfig,
+        "trajectory.sine_cubed": SineCubedConfig, "trajectory.fourier": FourierConfig,
+        "controller.rlc": RLCConfig, "controller.ilc": ILCConfig, "controller.computed_torque": ComputedTorqueConfig,
+        "controller.adaptive": AdaptiveConfig, "run": RunConfig, "disturbance": DisturbanceConfig,
+        "actuator": ActuatorConfig, "plant.two_link.parameters": TwoLinkParametersConfig, "": CaseConfig,
+    }
+    return models.get(".".join(str(p) for p in path))
 
 
 def _format_validation(prefix: str, error: ValidationError) -> ConfigError:
     first = error.errors()[0]
-    path = ".".join([prefix, *(str(part) for part in first["loc"])]).strip(".")
-    reason = "unknown key" if first["type"] == "extra_forbidden" else first["msg"]
-    if "input" in first and first["type"] != "extra_forbidden":
-        reason += f" (got {first['input']!r})"
+    loc = tuple(first["loc"])
+    shown = [str(part) for i, part in enumerate(loc)
+             if not (i > 0 and str(loc[i - 1]) in KIND_SECTIONS and str(part) in _UNION_TAGS)]
+    path = ".".join([prefix, *shown]).strip(".")
+    if first["type"] == "union_tag_invalid":
+        context = first.get("ctx", {})
+        tags = [tag.strip(" '") for tag in str(context.get("expected_tags", "")).split(",")]
+        tag = context.get("tag", "")
+        return ConfigError(f"{path}.kind", f"unknown kind {tag!r}{_suggest(tag, tags)}; choose one of {tags}")
+    if first["type"] == "extra_forbidden":
+        model = _model_at(loc[:-1])
+        reason = "unknown key" + (_suggest(loc[-1], model.model_fields) if model is not None else "")
+        if model is not None:
+            reason += f"; valid keys here: {', '.join(sorted(model.model_fields))}"
+    else:
+        reason = first["msg"]
+        if "input" in first and not isinstance(first["input"], dict):
+            reason += f" (got {_short(first['input'])})"
     more = len(error.errors()) - 1
     if more:
         reason += f"; and {more} more error(s)"
     return ConfigError(path, reason)
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 120 else text[:117] + "..."
 
 
 def parse_value(text: str) -> Any:
@@ -316,15 +585,15 @@ def apply_overrides(raw: dict[str, Any], assignments: list[str]) -> dict[str, An
     """Apply ``key.path=value`` assignments to a raw config dict (before validation)."""
     data = copy.deepcopy(raw)
     for assignment in assignments:
-        key, sep, value = assignment.partition("=")
-        if not sep or not key.strip():
+        name, sep, value = assignment.partition("=")
+        if not sep or not name.strip():
             raise ConfigError("--set", f"expected key.path=value, got {assignment!r}")
-        parts = key.strip().split(".")
+        parts = name.strip().split(".")
         node = data
         for part in parts[:-1]:
             child = node.setdefault(part, {})
             if not isinstance(child, dict):
-                raise ConfigError(key, f"{part!r} is a value, not a table")
+                raise ConfigError(name, f"{part!r} is a value, not a table")
             node = child
         node[parts[-1]] = parse_value(value.strip())
     return data
@@ -339,13 +608,13 @@ def resolve(raw: dict[str, Any]) -> ExperimentConfig:
         With the key path of the first problem.
     """
     allowed = {"name", "description", "seed", "cases", *SECTIONS}
-    for key in raw:
-        if key not in allowed:
-            raise ConfigError(key, f"unknown key; the top level takes {sorted(allowed)}")
-    base = {key: raw[key] for key in SECTIONS if key in raw}
-    for key, value in base.items():
+    for name in raw:
+        if name not in allowed:
+            raise ConfigError(name, f"unknown key{_suggest(name, allowed)}; the top level takes {sorted(allowed)}")
+    base = {name: raw[name] for name in SECTIONS if name in raw}
+    for name, value in base.items():
         if not isinstance(value, dict):
-            raise ConfigError(key, "must be a table")
+            raise ConfigError(name, "must be a table")
     cases_raw = raw.get("cases", {"main": {}})
     if not isinstance(cases_raw, dict) or not cases_raw:
         raise ConfigError("cases", "must be a non-empty table of named cases")
@@ -355,11 +624,12 @@ def resolve(raw: dict[str, Any]) -> ExperimentConfig:
             raise ConfigError(f"cases.{name}", "case names take letters, digits, '_', '-' and '.'")
         if not isinstance(override, dict):
             raise ConfigError(f"cases.{name}", "must be a table")
-        for key in override:
-            if key not in SECTIONS:
-                raise ConfigError(f"cases.{name}.{key}", f"unknown key; a case overrides {list(SECTIONS)}")
+        for section in override:
+            if section not in SECTIONS:
+                raise ConfigError(f"cases.{name}.{section}",
+                                  f"unknown key{_suggest(section, SECTIONS)}; a case overrides {list(SECTIONS)}")
         try:
-            cases[name] = CaseConfig.model_validate(_deep_merge(base, override))
+            cases[name] = CaseConfig.model_validate(_deep_merge(base, override, top=True))
         except ValidationError as error:
             raise _format_validation(f"cases.{name}", error) from None
     try:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlc.diagnostics import Truth
 from rlc.errors import InvalidParameterError
 from rlc.experiments.schema import CaseConfig, ConfigError
 from rlc.partitions.serial import SerialArmPartition
@@ -12,6 +11,7 @@ from rlc.plants.serial import MuJoCoArm, PinocchioArm
 from rlc.robots.library import load_robot
 from rlc.surface import SlidingSurface
 from rlc.trajectory import Trajectory
+from rlc.truth import Truth
 
 
 def serial_truth(plant: PinocchioArm, partition: SerialArmPartition, trajectory: Trajectory) -> Truth:

@@ -31,17 +31,29 @@ import numpy as np
 
 from rlc import __version__
 from rlc.atomic import atomic_path, write_text
+from rlc.signals import Signals, ascii_unit
 from rlc.sim.results import RunResult
 
-UNITS = {
-    "iteration": "1", "time": "s", "x": "rad, rad/s", "x_desired": "rad, rad/s", "sigma": "rad/s", "u": "N*m",
-    "memory": "units of gamma", "memory_final": "units of gamma", "final_state": "rad, rad/s",
-    "gamma_true": "units of gamma",
-}
-"""Units of each dataset (ASCII, so that every HDF5 reader, MATLAB's h5readatt included, shows them as written)."""
-METRIC_UNITS = {"iteration": "1", "max_abs_e": "rad", "rms_sigma": "rad/s", "max_abs_u": "N*m",
-                "E": "(units of gamma)^2*s", "dE": "(units of gamma)^2*s", "dE_bound": "(units of gamma)^2*s",
-                "chattering": "N*m/s"}
+def dataset_units(signals: Signals) -> dict[str, str]:
+    """Units of each dataset of a plant with these signals (ASCII, so that every HDF5 reader, MATLAB's
+    ``h5readatt`` included, shows them as written)."""
+    state = _joined(signals.state_units())
+    return {"iteration": "1", "time": "s", "x": state, "x_desired": state, "final_state": state,
+            "sigma": _joined(signals.sigma_units()), "u": _joined(signals.input_units),
+            "memory": "units of gamma", "memory_final": "units of gamma", "gamma_true": "units of gamma"}
+
+
+def _joined(units: tuple[str, ...]) -> str:
+    """The distinct units of a dataset's entries, in order, ASCII: ``rad, rad/s`` for ``[q1, q2, q̇1, q̇2]``."""
+    return ", ".join(dict.fromkeys(ascii_unit(u) for u in units))
+
+
+def metric_units(signals: Signals) -> dict[str, str]:
+    """Units of each per-iteration metric (ASCII)."""
+    return {"iteration": "1", "max_abs_e": _joined(signals.output_units),
+            "rms_sigma": ascii_unit(signals.sigma_unit()), "max_abs_u": ascii_unit(signals.input_unit()),
+            "E": "(units of gamma)^2*s", "dE": "(units of gamma)^2*s", "dE_bound": "(units of gamma)^2*s",
+            "chattering": ascii_unit(signals.input_unit()) + "/s"}
 
 
 def metrics_csv(result: RunResult) -> str:
@@ -91,9 +103,10 @@ class CaseMeta:
     status: str
     period_s: float
     fingerprint: str
-    n_channels: int
+    signals: Signals
     epsilon: float
     run_time_s: float
+    parameter_names: tuple[str, ...] = ()
 
 
 def write_case(folder: str | Path, result: RunResult, meta: CaseMeta, *, gamma_true: np.ndarray | None) -> None:
@@ -102,16 +115,21 @@ def write_case(folder: str | Path, result: RunResult, meta: CaseMeta, *, gamma_t
     folder.mkdir(parents=True, exist_ok=True)
     write_text(folder / "metrics.csv", metrics_csv(result))
     with atomic_path(folder / "trials.h5") as temporary, h5py.File(temporary, "w") as f:
-        n_samples = result.memory.shape[0]
+        n_samples = result.reference.shape[0] - 1
         f.attrs.update(
             rlc_version=__version__, case=meta.case, mode=meta.mode, status=meta.status,
             sample_period_s=result.sample_period, period_s=meta.period_s, n_samples=n_samples,
             completed=result.iterations,
             next_iteration=int(result.metrics["iteration"][-1]) + 1 if result.iterations else _first(result),
             trajectory_fingerprint=meta.fingerprint, layout="see rlc.experiments.storage",
-            n_channels=meta.n_channels, epsilon_rad=meta.epsilon, run_time_s=meta.run_time_s,
+            n_channels=meta.signals.n_channels, order=meta.signals.order, epsilon=meta.epsilon,
+            epsilon_unit=meta.signals.error_unit(), run_time_s=meta.run_time_s,
+            output_names=list(meta.signals.outputs), output_units=list(meta.signals.output_units),
+            input_names=list(meta.signals.inputs), input_units=list(meta.signals.input_units),
+            parameter_names=list(meta.parameter_names),
         )
-        nx, n = result.final_state.size, meta.n_channels
+        nx, n = result.final_state.size, meta.signals.n_channels
+        units = dataset_units(meta.signals)
         signals = {
             "iteration": np.array(result.kept, dtype=np.int64),
             "time": _stack([t.time for t in result.trials], (0, n_samples + 1)),
@@ -128,10 +146,11 @@ def write_case(folder: str | Path, result: RunResult, meta: CaseMeta, *, gamma_t
         for name, data in signals.items():
             chunks = (1, *data.shape[1:]) if data.ndim == 3 and data.shape[0] else None
             dataset = f.create_dataset(name, data=data, chunks=chunks)
-            dataset.attrs["units"] = UNITS[name]
+            dataset.attrs["units"] = units[name]
         group = f.create_group("metrics")
+        metrics = metric_units(meta.signals)
         for name, values in result.metrics.items():
-            group.create_dataset(name, data=values).attrs["units"] = METRIC_UNITS[name]
+            group.create_dataset(name, data=values).attrs["units"] = metrics[name]
 
 
 def _first(result: RunResult) -> int:
@@ -147,5 +166,13 @@ def read_case(path: str | Path) -> dict[str, object]:
     with h5py.File(path, "r") as f:
         out: dict[str, object] = {name: f[name][()] for name in f if isinstance(f[name], h5py.Dataset)}
         out["metrics"] = {name: f["metrics"][name][()] for name in f["metrics"]}
-        out["attrs"] = {key: (value.item() if hasattr(value, "item") else value) for key, value in f.attrs.items()}
+        out["attrs"] = {key: _attribute(value) for key, value in f.attrs.items()}
     return out
+
+
+def _attribute(value: object) -> object:
+    """An HDF5 attribute as a Python value: scalars as scalars, string arrays as lists of str."""
+    if isinstance(value, np.ndarray):
+        return [v.decode() if isinstance(v, bytes) else str(v) for v in value.tolist()] if value.dtype.kind in "OSU" \
+            else value.tolist()
+    return value.item() if hasattr(value, "item") else value

@@ -4,10 +4,12 @@ A partition provides, for the controller, the known matrix ``A(x̄, t)`` of eq. 
 the unstructured part ``g`` (eqs. 10, 26) and the bound ``ρ_BB`` on ``‖Ṁ‖`` (or ``‖B⁻¹ḂB⁻¹‖``, eq. 28). The
 controller is built from a partition alone, so the same controller runs on any plant.
 
-Compiled kernels (all take the vector ``kernel_params()``):
+Compiled kernels (all take the typed parameters ``kernel_params()``, a NamedTuple):
 
 * ``kernel_regressor(t, x, params, A)`` writes ``A(x̄, t)``, shape (n, p), into ``A``;
-* ``kernel_bounds(t, x, x_desired, params) -> (l_g, rho_bb)``.
+* ``kernel_bounds(t, x, reference, params) -> (l_g, rho_bb)``.
+
+The loop calls only the kernels the control law declares it needs (:class:`rlc.control.base.Needs`).
 """
 
 from __future__ import annotations
@@ -48,8 +50,8 @@ class Partition(abc.ABC):
         return self.surface.order
 
     @abc.abstractmethod
-    def kernel_params(self) -> np.ndarray:
-        """Parameter vector of the compiled kernels, shape (P,)."""
+    def kernel_params(self) -> tuple:
+        """Typed parameters of the compiled kernels (a NamedTuple)."""
 
     def regressor(self, t: float, x: np.ndarray) -> np.ndarray:
         """``A(x̄, t)``, shape (n_channels, n_learned)."""

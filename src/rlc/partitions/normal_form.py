@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -29,47 +30,69 @@ from rlc.partitions.base import Partition
 from rlc.surface import SlidingSurface
 from rlc.validation import finite_array, nonnegative_scalar, positive_scalar
 
-# params layout: [n, m, c_1..c_{m-1}, xi_sizes (n), eta_sizes (n n), lambda_min, l_f, l_d, λ_1..λ_q]
+class NormalFormPartitionParams(NamedTuple):
+    """Kernel parameters of a normal-form partition.
+
+    Attributes
+    ----------
+    coefficients : ndarray, shape (m − 1,)
+        ``c_1 .. c_{m−1}`` of σ.
+    xi_sizes : ndarray, shape (n,), int64
+        ``l_i``.
+    eta_sizes : ndarray, shape (n n,), int64
+        ``l_ij``, row-major.
+    lambda_min, lipschitz, l_d : float
+        ``λ_min``, ``l_f`` and the bound of ``‖d‖`` (eq. 26).
+    lambda_max : ndarray, shape ((m − 1) n,)
+        ``λ_l,max`` (eq. 28).
+    """
+
+    coefficients: np.ndarray
+    xi_sizes: np.ndarray
+    eta_sizes: np.ndarray
+    lambda_min: float
+    lipschitz: float
+    l_d: float
+    lambda_max: np.ndarray
 
 
 def _normal_form_regressor(t, x, params, a):  # pragma: no cover - compiled per system
     """``A(x̄, t)`` of eq. (25) into ``a`` (n, p)."""
-    n = int(params[0])
-    m = int(params[1])
-    base = 2 + (m - 1)
-    xi_sizes = params[base:base + n]
-    eta_sizes = params[base + n:base + n + n * n]
+    n = params.xi_sizes.shape[0]
+    m = params.coefficients.shape[0] + 1
+    xi_sizes = params.xi_sizes
+    eta_sizes = params.eta_sizes
     xi = user_xi(x, t)  # noqa: F821 - bound by specialise
     eta = user_eta(x, t)  # noqa: F821
     pi = np.zeros(n)
     for j in range(n):
         s = 0.0
         for k in range(m - 1):
-            s -= params[2 + k] * x[(k + 1) * n + j]
+            s -= params.coefficients[k] * x[(k + 1) * n + j]
         pi[j] = s
     xi_start = np.zeros(n + 1, dtype=np.int64)
     for j in range(n):
-        xi_start[j + 1] = xi_start[j] + int(xi_sizes[j])
+        xi_start[j + 1] = xi_start[j] + xi_sizes[j]
     a[:, :] = 0.0
     column = 0
     eta_offset = 0
     for i in range(n):
         row_eta = eta_offset
         for j in range(n):  # η_ij
-            for r in range(int(eta_sizes[i * n + j])):
+            for r in range(eta_sizes[i * n + j]):
                 a[i, column] = eta[row_eta + r]
                 column += 1
-            row_eta += int(eta_sizes[i * n + j])
+            row_eta += eta_sizes[i * n + j]
         row_eta = eta_offset
         for j in range(n):  # η_ij π_j
-            for r in range(int(eta_sizes[i * n + j])):
+            for r in range(eta_sizes[i * n + j]):
                 a[i, column] = eta[row_eta + r] * pi[j]
                 column += 1
-            row_eta += int(eta_sizes[i * n + j])
+            row_eta += eta_sizes[i * n + j]
         row_eta = eta_offset
         for j in range(n):  # η_ij ξ_j^l
-            size = int(eta_sizes[i * n + j])
-            for l in range(int(xi_sizes[j])):
+            size = eta_sizes[i * n + j]
+            for l in range(xi_sizes[j]):
                 for r in range(size):
                     a[i, column] = eta[row_eta + r] * xi[xi_start[j] + l]
                     column += 1
@@ -80,17 +103,16 @@ def _normal_form_regressor(t, x, params, a):  # pragma: no cover - compiled per 
 @nb.njit(cache=True)
 def normal_form_bounds(t, x, reference, params):  # pragma: no cover - compiled
     """``(l_g, ρ_BB)`` of eqs. (26) and (28)."""
-    n = int(params[0])
-    m = int(params[1])
-    tail = 2 + (m - 1) + n + n * n
-    lambda_min, l_f, l_d = params[tail], params[tail + 1], params[tail + 2]
+    n = params.xi_sizes.shape[0]
+    m = params.coefficients.shape[0] + 1
+    lambda_min = params.lambda_min
     distance = 0.0
     for k in range(m * n):
         distance += (reference[k] - x[k]) ** 2
-    l_g = (l_f * np.sqrt(distance) + l_d) / lambda_min
+    l_g = (params.lipschitz * np.sqrt(distance) + params.l_d) / lambda_min
     rho = 0.0
     for l in range((m - 1) * n):
-        rho += params[tail + 3 + l] * abs(x[n + l])
+        rho += params.lambda_max[l] * abs(x[n + l])
     return l_g, rho / (lambda_min * lambda_min)
 
 
@@ -180,11 +202,11 @@ class NormalFormPartition(Partition):
         """``‖max(|d_min|, |d_max|)‖`` (eq. 26)."""
         return float(np.linalg.norm(np.maximum(np.abs(self.d_min), np.abs(self.d_max))))
 
-    def kernel_params(self) -> np.ndarray:
-        n, m = self.n_channels, self.surface.order
-        return np.array([n, m, *self.surface.coefficients, *self.xi_sizes,
-                         *(s for row in self.eta_sizes for s in row), self.lambda_min, self.lipschitz, self.l_d,
-                         *self.lambda_max], dtype=float)
+    def kernel_params(self) -> NormalFormPartitionParams:
+        return NormalFormPartitionParams(
+            np.array(self.surface.coefficients, dtype=float), np.array(self.xi_sizes, dtype=np.int64),
+            np.array([s for row in self.eta_sizes for s in row], dtype=np.int64), float(self.lambda_min),
+            float(self.lipschitz), self.l_d, np.array(self.lambda_max, dtype=float))
 
     def true_gamma(self, kappa: np.ndarray, phi: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """γ at one time from κ (n,), the truth's φ (flat, eta layout) and θ (flat, xi layout); shape (p,)."""

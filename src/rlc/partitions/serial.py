@@ -18,6 +18,7 @@ with ``λ_l`` from ``max ‖∂M/∂q_l‖`` sampled over the joint range times 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -81,14 +82,21 @@ def mass_derivative_bounds(model: pin.Model, *, samples: int = 300, seed: int = 
     return worst
 
 
+class SerialPartitionParams(NamedTuple):
+    """Kernel parameters of the serial-arm bounds: ``l_g`` (N·m) and ``λ_l`` per joint (n,)."""
+
+    l_g: float
+    lambda_max: np.ndarray
+
+
 @nb.njit(cache=True)
 def serial_bounds(t, x, reference, params):  # pragma: no cover - compiled
-    """``(l_g, ρ_BB)``: ``params = [l_g, λ_1..λ_n]``, ``ρ_BB = Σ λ_l |q̇_l|``."""
-    n = params.shape[0] - 1
+    """``(l_g, ρ_BB)`` with ``ρ_BB = Σ λ_l |q̇_l|``."""
+    n = params.lambda_max.shape[0]
     rho = 0.0
     for l in range(n):
-        rho += params[1 + l] * abs(x[n + l])
-    return params[0], rho
+        rho += params.lambda_max[l] * abs(x[n + l])
+    return params.l_g, rho
 
 
 class SerialArmPartition(Partition):
@@ -158,8 +166,8 @@ class SerialArmPartition(Partition):
         self._viscous_columns = self._full.stop + np.arange(n)
         self._coulomb_columns = self._full.stop + n + np.arange(n)
 
-    def kernel_params(self) -> np.ndarray:
-        return np.concatenate([[float(np.linalg.norm(self.disturbance_bounds))], self.lambda_max])
+    def kernel_params(self) -> SerialPartitionParams:
+        return SerialPartitionParams(self.l_g, np.ascontiguousarray(self.lambda_max, dtype=float))
 
     @property
     def l_g(self) -> float:

@@ -1,77 +1,97 @@
-"""Inverse-dynamics partition of the two-link arm: eqs. (30)–(33) with ERRATA items 1, 3 and 4.
+"""Inverse-dynamics partition of the two-link arm: eqs. (30)–(33), corrected.
 
 With ``κ = q̈_d + c1 q̇_d`` and ``π = −c1 q̇`` (eq. 32), ``u = A(x̄) γ(t) + d − M σ̇`` where (paper friction)
 
 ``ζ1 = [1, c2, π1, π1 c2, π2, π2 c2 − s2 (2 q̇1 q̇2 + q̇2²), cos q1, cos(q1+q2), q̇1]``
-``γ1 = [b1 κ1 + b3 κ2 + f_c, b2 κ1 + b4 κ2, b1, b2, b3, b4, b5, b6, f_v]``  (ERRATA 1: ``b4 κ2``)
+``γ1 = [b1 κ1 + b3 κ2 + f_c, b2 κ1 + b4 κ2, b1, b2, b3, b4, b5, b6, f_v]``
 ``ζ2 = [1, c2, π1 + π2, π1 c2 + s2 q̇1², cos(q1+q2), q̇2]``
 ``γ2 = [b3 (κ1 + κ2) + f_c, b4 κ1, b3, b4, b6, f_v]``
 
+The paper prints the second entry of ``γ1`` as ``b2 κ1 + b3 κ2``; expanding ``m11 (κ1 + π1) + m12 (κ2 + π2)``
+gives the ``cos q2`` coefficient ``b2 κ1 + b4 κ2``, which is what rlc uses (the identity test shows the printed
+entry fails). Every state column is a column of the arm's Slotine–Li regressor ``Y(q, q̇, q̇, π)``
+(:mod:`rlc.models.two_link`); the κ columns are ``[1, cos q2]``.
+
 ``A = diag(ζ1ᵀ, ζ2ᵀ)`` is 2×15. With the signed Stribeck friction, ``f_c`` leaves the first entry of each
-``γ_i`` and gets its own column ``sgn(q̇_i)`` (2×17). ``l_g = ‖(bound_1, bound_2)‖`` (eq. 10, 33) and
-``ρ_BB = λ1,max |q̇1| + λ2,max |q̇2|`` with ``λ_l,max ≥ max_q ‖∂M/∂q_l‖``.
+``γ_i`` and gets its own column ``sgn(q̇_i)`` (2×17). ``l_g = ‖(bound_1, bound_2)‖`` (eqs. 10, 33) and
+``ρ_BB = λ1,max |q̇1| + λ2,max |q̇2|`` with ``λ_l,max ≥ max_q ‖∂M/∂q_l‖``. The paper prints
+``λ2,max = (b2² + 4 b4²)^½ = 0.88``; with its own numbers that expression is 1.06, and the true maximum over
+q2 of ``‖∂M/∂q2‖`` is ``(b2 + (b2² + 4 b4²)^½)/2 ≈ 0.905`` — computed here from the model; the paper simulates
+with 1.2 (:meth:`TwoLinkPartition.paper`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 from rlc.errors import InvalidParameterError
+from rlc.models.two_link import FRICTION_MODELS, TwoLinkParameters, regressor_entries
 from rlc.partitions.base import Partition
-from rlc.plants.two_link import FRICTION_MODELS, TwoLinkParameters
 from rlc.surface import SlidingSurface
 from rlc.validation import finite_array, nonnegative_scalar
 
-_C1, _LAMBDA1, _LAMBDA2, _LG, _SIGNED = range(5)
+
+class TwoLinkPartitionParams(NamedTuple):
+    """Kernel parameters of the two-link partition.
+
+    Attributes
+    ----------
+    c1 : float
+        Sliding-surface coefficient, 1/s.
+    lambda1, lambda2 : float
+        Bounds on ``‖∂M/∂q_l‖``, kg·m²/rad.
+    l_g : float
+        Bound on ``‖g‖``, N·m.
+    signed : bool
+        Stribeck friction structure (2×17) instead of the paper's (2×15).
+    """
+
+    c1: float
+    lambda1: float
+    lambda2: float
+    l_g: float
+    signed: bool
 
 
 @nb.njit(cache=True)
 def two_link_regressor(t, x, params, a):  # pragma: no cover - compiled
     """Compiled ``A(x̄)`` of eqs. (30)–(31); writes into ``a`` of shape (2, 15) or (2, 17)."""
-    q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
-    c1 = params[_C1]
-    p1 = -c1 * w1
-    p2 = -c1 * w2
-    c2 = math.cos(q2)
-    s2 = math.sin(q2)
-    c12 = math.cos(q1 + q2)
+    c1 = params.c1
+    y = regressor_entries(x, x[2], x[3], -c1 * x[2], -c1 * x[3], params.signed)  # Y(q, q̇, q̇, π)
+    c2 = math.cos(x[1])
     a[:, :] = 0.0
     a[0, 0] = 1.0
     a[0, 1] = c2
-    a[0, 2] = p1
-    a[0, 3] = p1 * c2
-    a[0, 4] = p2
-    a[0, 5] = p2 * c2 - s2 * (2.0 * w1 * w2 + w2 * w2)
-    a[0, 6] = math.cos(q1)
-    a[0, 7] = c12
-    a[0, 8] = w1
-    if params[_SIGNED] != 0.0:
-        a[0, 9] = 0.0 if w1 == 0.0 else math.copysign(1.0, w1)
+    for j in range(6):
+        a[0, 2 + j] = y[j]
+    a[0, 8] = y[7]
+    row2 = 9
+    if params.signed:
+        a[0, 9] = y[6]
         row2 = 10
-    else:
-        row2 = 9
-    a[1, row2 + 0] = 1.0
+    a[1, row2] = 1.0
     a[1, row2 + 1] = c2
-    a[1, row2 + 2] = p1 + p2
-    a[1, row2 + 3] = p1 * c2 + s2 * w1 * w1
-    a[1, row2 + 4] = c12
-    a[1, row2 + 5] = w2
-    if params[_SIGNED] != 0.0:
-        a[1, row2 + 6] = 0.0 if w2 == 0.0 else math.copysign(1.0, w2)
+    a[1, row2 + 2] = y[10]
+    a[1, row2 + 3] = y[11]
+    a[1, row2 + 4] = y[13]
+    a[1, row2 + 5] = y[15]
+    if params.signed:
+        a[1, row2 + 6] = y[14]
 
 
 @nb.njit(cache=True)
-def two_link_bounds(t, x, x_desired, params):  # pragma: no cover - compiled
+def two_link_bounds(t, x, reference, params):  # pragma: no cover - compiled
     """Compiled ``(l_g, ρ_BB)``: constant ``l_g`` and ``ρ_BB = λ1 |q̇1| + λ2 |q̇2|``."""
-    return params[_LG], params[_LAMBDA1] * abs(x[2]) + params[_LAMBDA2] * abs(x[3])
+    return params.l_g, params.lambda1 * abs(x[2]) + params.lambda2 * abs(x[3])
 
 
 def mass_derivative_bounds(parameters: TwoLinkParameters) -> tuple[float, float]:
-    """``(λ1,max, λ2,max)``: ``max_q ‖∂M/∂q_l‖`` of the two-link arm (ERRATA item 3).
+    """``(λ1,max, λ2,max)``: ``max_q ‖∂M/∂q_l‖`` of the two-link arm.
 
     ``M`` does not depend on ``q1`` (``λ1 = 0``); ``∂M/∂q2 = −sin q2 [[b2, b4], [b4, 0]]`` whose spectral norm is
     largest at ``|sin q2| = 1``: ``λ2 = (b2 + (b2² + 4 b4²)^½) / 2``. Computed here as the largest eigenvalue
@@ -89,13 +109,13 @@ class TwoLinkPartition(Partition):
     ----------
     surface : SlidingSurface
         σ with coefficient ``c1`` (paper: 2).
-    friction : {"paper", "stribeck"}
-        Which friction structure ``A`` carries (must match the plant's model to make ``g = d``).
     lambda_max : tuple of float
         ``(λ1,max, λ2,max)`` bounds on ``‖∂M/∂q_l‖``, kg·m²/rad. Compute them from a nominal model with
         :func:`mass_derivative_bounds`; the paper simulates with ``(0, 1.2)``.
     disturbance_bounds : tuple of float
         Per-joint bound on the unstructured torque ``|d_j|``, N·m; ``l_g`` is their Euclidean norm (eq. 10).
+    friction : {"paper", "stribeck"}
+        Which friction structure ``A`` carries (must match the plant's model to make ``g = d``).
     """
 
     surface: SlidingSurface
@@ -149,9 +169,20 @@ class TwoLinkPartition(Partition):
     kernel_regressor = staticmethod(two_link_regressor)
     kernel_bounds = staticmethod(two_link_bounds)
 
-    def kernel_params(self) -> np.ndarray:
-        signed = float(FRICTION_MODELS.index(self.friction))
-        return np.array([self.surface.coefficients[0], *self.lambda_max, self.l_g, signed])
+    def kernel_params(self) -> TwoLinkPartitionParams:
+        return TwoLinkPartitionParams(float(self.surface.coefficients[0]), float(self.lambda_max[0]),
+                                      float(self.lambda_max[1]), self.l_g, self.friction == "stribeck")
+
+    def parameter_names(self) -> tuple[str, ...]:
+        """A name for each entry of γ (what the memory learns), in order."""
+        signed = self.friction == "stribeck"
+        first = "b1·κ1+b3·κ2" if signed else "b1·κ1+b3·κ2+f_c"
+        row1 = [f"γ1: {first}", "γ1: b2·κ1+b4·κ2", *(f"γ1: b{j}" for j in range(1, 7)), "γ1: f_v"]
+        row2 = ["γ2: b3·(κ1+κ2)" + ("" if signed else "+f_c"), "γ2: b4·κ1", "γ2: b3", "γ2: b4", "γ2: b6", "γ2: f_v"]
+        if signed:
+            row1.append("γ1: f_c")
+            row2.append("γ2: f_c")
+        return tuple(row1 + row2)
 
     def true_gamma(self, parameters: TwoLinkParameters, kappa: np.ndarray) -> np.ndarray:
         """The γ(t) that the plant with ``parameters`` realises (for diagnostics and tests).
@@ -169,8 +200,7 @@ class TwoLinkPartition(Partition):
         """
         if parameters.friction != self.friction:
             raise InvalidParameterError("true γ needs the plant's friction model to match the partition's")
-        b1, b2, b3, b4, b5, b6 = parameters.lumped()
-        fc, fv = parameters.f_c, parameters.f_v
+        b1, b2, b3, b4, b5, b6, fc, fv = parameters.theta()
         k1, k2 = kappa[:, 0], kappa[:, 1]
         ones = np.ones_like(k1)
         signed = self.friction == "stribeck"

@@ -3,7 +3,8 @@
 A plant is *truth*: ``ẋ = dynamics(t, x, u)``. It offers a NumPy implementation (used by the reference loop,
 SciPy cross-checks and tests), :meth:`Plant.advance` (one sampling period under a zero-order hold: RK4 of the
 dynamics, or an engine's own stepping), and — when ``compiled`` — a kernel ``kernel_dynamics(t, x, u, params,
-dx)`` with its parameter vector ``kernel_params()``, used by the compiled simulation loop.
+dx)`` with its typed parameters ``kernel_params(iteration)`` (a NamedTuple), used by the compiled simulation loop.
+A plant names its signals (:class:`rlc.signals.Signals`): names and units of the tracked output and the input.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ import abc
 from collections.abc import Callable
 
 import numpy as np
+
+from rlc.signals import Signals
 
 
 class Plant(abc.ABC):
@@ -27,11 +30,14 @@ class Plant(abc.ABC):
         Inputs (joints) n; the state has ``order * n_channels`` entries.
     kernel_dynamics : numba dispatcher
         ``(t, x, u, params, dx) -> None``; writes ``ẋ`` into ``dx``.
+    signals : Signals
+        Names and units of the output ``x_1`` and of the input, per channel.
     """
 
     name: str
     order: int
     n_channels: int
+    signals: Signals
     kernel_dynamics: Callable[..., None]
     compiled: bool = True
 
@@ -41,8 +47,8 @@ class Plant(abc.ABC):
         return self.order * self.n_channels
 
     @abc.abstractmethod
-    def kernel_params(self, iteration: int = 0) -> np.ndarray:
-        """Parameter vector passed to ``kernel_dynamics`` during iteration ``iteration``, shape (P,).
+    def kernel_params(self, iteration: int = 0) -> tuple:
+        """Typed parameters (a NamedTuple) passed to ``kernel_dynamics`` during iteration ``iteration``.
 
         Non-repeatable effects (a disturbance drawn afresh each iteration) enter through ``iteration``.
         """

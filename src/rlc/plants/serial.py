@@ -8,6 +8,8 @@ run in the Python loop (they are not Numba kernels); the state is ``x = [q, q̇]
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -15,7 +17,22 @@ import pinocchio as pin
 from rlc.errors import InvalidParameterError
 from rlc.plants.base import Plant
 from rlc.robots.mjcf import mjcf_from_pinocchio
+from rlc.signals import Signals
 from rlc.validation import finite_array
+
+
+class EngineParams(NamedTuple):
+    """Kernel parameters of an engine-driven plant (unused: the engine advances itself)."""
+
+    iteration: int
+
+
+def arm_signals(model: pin.Model) -> Signals:
+    """Joint names and units of a serial arm: rad and N·m for revolute joints, m and N for prismatic ones."""
+    names = tuple(model.names[j] for j in range(1, model.njoints))
+    prismatic = tuple(model.joints[j].shortname().startswith("JointModelP") for j in range(1, model.njoints))
+    return Signals(names, tuple("m" if p else "rad" for p in prismatic), tuple(f"tau_{name}" for name in names),
+                   tuple("N" if p else "N·m" for p in prismatic), 2)
 
 
 def _per_joint(name: str, value, nv: int) -> np.ndarray:
@@ -45,11 +62,12 @@ class PinocchioArm(Plant):
         self.data = model.createData()
         self.n_channels = model.nv
         self.name = f"pinocchio_{model.name}"
+        self.signals = arm_signals(model)
         self.viscous = _per_joint("viscous", viscous, model.nv)
         self.coulomb = _per_joint("coulomb", coulomb, model.nv)
 
-    def kernel_params(self, iteration: int = 0) -> np.ndarray:
-        return np.zeros(0)
+    def kernel_params(self, iteration: int = 0) -> EngineParams:
+        return EngineParams(int(iteration))
 
     def friction(self, qdot: np.ndarray) -> np.ndarray:
         """``f_v q̇ + f_c sgn(q̇)``, N·m."""
@@ -83,13 +101,14 @@ class MuJoCoArm(Plant):
         self.pinocchio_model = model
         self.n_channels = model.nv
         self.name = f"mujoco_{model.name}"
+        self.signals = arm_signals(model)
         self.xml = mjcf_from_pinocchio(model, timestep=1e-3, integrator=integrator, damping=damping,
                                        armature=armature, frictionloss=frictionloss)
         self.mj_model = mujoco.MjModel.from_xml_string(self.xml)
         self.mj_data = mujoco.MjData(self.mj_model)
 
-    def kernel_params(self, iteration: int = 0) -> np.ndarray:
-        return np.zeros(0)
+    def kernel_params(self, iteration: int = 0) -> EngineParams:
+        return EngineParams(int(iteration))
 
     def _load(self, x: np.ndarray, u: np.ndarray) -> None:
         n = self.n_channels

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from rlc.errors import InvalidParameterError
-from rlc.plants.two_link import TwoLinkParameters
+from rlc.models.two_link import TwoLinkParameters
 
 ROBOTS = {
     "panda": ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2")),

@@ -1,14 +1,18 @@
-"""The compiled sampled-data loop over one period (trial).
+"""The compiled sampled-data loop over one period (trial): the signal chain of every sample.
 
-At each sample ``t_k = t0 + k T_s`` the controller measures ``x(t_k)``, computes σ (eq. 5/23), ``A``, the
-bounds and the command ``u_k`` with the law's step kernel (:mod:`rlc.control.base`); the actuator clips it to
-the torque limit and the applied ``u_k`` is held (zero-order hold) while a fixed-step RK4 with ``substeps``
-steps integrates the plant to ``t_{k+1}``. At ``t_N = t0 + T_f`` the final state and σ are recorded and the
-period is closed with the law's finish kernel. ``u_log`` records the applied (clipped) input.
+At each sample ``t_k = t0 + k T_s``::
 
-The loop body is written once (:func:`_period_loop`) and specialised per (plant, partition, law) family with
-:func:`rlc.kernels.specialise`: the families' compiled functions become globals of a named copy of the loop,
-cached on disk by Numba and keyed by a hash of every source compiled into it.
+    plant x(t_k) → sensor y = measure(x, k) → σ (eq. 5/23), A, bounds → law: command u_k
+                 → actuator: applied input → held (zero-order hold) while RK4 integrates the plant to t_{k+1}
+
+The partition's ``A`` and bounds are computed only if the law needs them (compile-time flags, so a law that
+needs neither pays for neither). At ``t_N = t0 + T_f`` the state is measured once more, σ recorded and the
+period closed with the law's finish kernel. The logs hold the true state, the applied input and the
+controller's σ (from the measurement).
+
+The loop body is written once (:func:`_period_loop`) and specialised per (plant, partition, sensor, law,
+actuator) family with :func:`rlc.kernels.specialise`: the families' compiled functions become globals of a
+named copy of the loop, cached on disk by Numba and keyed by a hash of every source compiled into it.
 
 Return status: 0 completed; 1 the state became non-finite or left ``|x_j| ≤ state_limit``; 2 the commanded
 input became non-finite or left ``|u_j| ≤ input_limit``. The second return value is the sample index at which
@@ -18,108 +22,143 @@ it happened.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
-from rlc.control.base import SCRATCH_SIZE, sigma_into
+from rlc.control.base import sigma_into
 from rlc.kernels import specialise
 
 STATUS_OK, STATUS_STATE, STATUS_INPUT = 0, 1, 2
 
 
-def _period_loop(
-    x0, t0, sample_period, substeps, n_samples, n_learned, plant_params, partition_params, coefficients, reference,
-    memory, controller_params, limit, limit_known, state_limit, input_limit, x_log, u_log, sigma_log,
-):  # pragma: no cover - compiled
-    """One period of the ZOH/RK4 loop. Shapes: x0 (nx,), reference (N+1, nx + n), memory (law's),
-    limit (n,), x_log (N+1, nx), u_log (N, n), sigma_log (N+1, n)."""
+class Timing(NamedTuple):
+    """Sampling of one period: ``T_s`` (s), RK4 sub-steps per sample, samples per period N."""
+
+    sample_period: float
+    substeps: int
+    n_samples: int
+
+
+class Limits(NamedTuple):
+    """Divergence bounds: ``|x_j|`` (state's units) and ``|u_j|`` (input's units) of the commanded input."""
+
+    state: float
+    input: float
+
+
+class Logs(NamedTuple):
+    """What one period records: true state (N+1, m n), applied input (N, n), the controller's σ (N+1, n)."""
+
+    x: np.ndarray
+    u: np.ndarray
+    sigma: np.ndarray
+
+
+class Part(NamedTuple):
+    """Typed parameters and state of one element of the chain (sensor, law or actuator)."""
+
+    params: tuple
+    state: tuple
+
+
+def _period_loop(x0, t0, timing, n_learned, reference, coefficients, plant_params, partition_params, sensor, law,
+                 actuator, limits, logs):  # pragma: no cover - compiled
+    """One period of the ZOH/RK4 loop. Shapes: x0 (m n,), reference (N+1, (m+1) n), logs as :class:`Logs`;
+    ``n_learned`` is p, the width of ``A``."""
     nx = x0.shape[0]
-    n = u_log.shape[1]
-    p = n_learned
-    a = np.zeros((n, p))
-    a_prev = np.zeros((n, p))
-    scratch = np.zeros(SCRATCH_SIZE)
-    u = np.zeros(n)
+    n = logs.u.shape[1]
+    n_samples = timing.n_samples
+    a = np.zeros((n, n_learned))
+    command = np.zeros(n)
+    applied = np.zeros(n)
     sigma = np.zeros(n)
+    y = np.zeros(nx)
     x = x0.copy()
     k1 = np.zeros(nx)
     k2 = np.zeros(nx)
     k3 = np.zeros(nx)
     k4 = np.zeros(nx)
     stage = np.zeros(nx)
-    h = sample_period / substeps
-    has_prev = False
+    h = timing.sample_period / timing.substeps
+    l_g = 0.0
+    rho_bb = 0.0
     for k in range(n_samples + 1):
-        t = t0 + k * sample_period
+        t = t0 + k * timing.sample_period
         for i in range(nx):
-            x_log[k, i] = x[i]
-        sigma_into(x, reference[k], coefficients, sigma)
+            logs.x[k, i] = x[i]
+        measure(k, t, x, sensor.params, sensor.state, y)  # noqa: F821
+        sigma_into(y, reference[k], coefficients, sigma)
         for i in range(n):
-            sigma_log[k, i] = sigma[i]
+            logs.sigma[k, i] = sigma[i]
         if k == n_samples:
             break
-        regressor(t, x, partition_params, a)
-        l_g, rho_bb = bounds(t, x, reference[k], partition_params)
-        control(k, t, x, reference[k], sigma, a, a_prev, has_prev, memory, l_g, rho_bb, controller_params, limit,
-                limit_known, scratch, u)
-        has_prev = True
+        if NEEDS_REGRESSOR:  # noqa: F821
+            regressor(t, y, partition_params, a)  # noqa: F821
+        if NEEDS_BOUNDS:  # noqa: F821
+            l_g, rho_bb = bounds(t, y, reference[k], partition_params)  # noqa: F821
+        control(k, t, y, reference[k], sigma, a, l_g, rho_bb, law.params, law.state, command)  # noqa: F821
         for i in range(n):
-            if not (abs(u[i]) <= input_limit):
+            if not (abs(command[i]) <= limits.input):
                 return STATUS_INPUT, k
-            if u[i] > limit[i]:
-                u[i] = limit[i]
-            elif u[i] < -limit[i]:
-                u[i] = -limit[i]
-            u_log[k, i] = u[i]
-        for sub in range(substeps):
+        actuate(k, t, command, actuator.params, actuator.state, applied)  # noqa: F821
+        for i in range(n):
+            logs.u[k, i] = applied[i]
+        for sub in range(timing.substeps):
             ts = t + sub * h
-            dynamics(ts, x, u, plant_params, k1)
+            dynamics(ts, x, applied, plant_params, k1)  # noqa: F821
             for i in range(nx):
                 stage[i] = x[i] + 0.5 * h * k1[i]
-            dynamics(ts + 0.5 * h, stage, u, plant_params, k2)
+            dynamics(ts + 0.5 * h, stage, applied, plant_params, k2)  # noqa: F821
             for i in range(nx):
                 stage[i] = x[i] + 0.5 * h * k2[i]
-            dynamics(ts + 0.5 * h, stage, u, plant_params, k3)
+            dynamics(ts + 0.5 * h, stage, applied, plant_params, k3)  # noqa: F821
             for i in range(nx):
                 stage[i] = x[i] + h * k3[i]
-            dynamics(ts + h, stage, u, plant_params, k4)
+            dynamics(ts + h, stage, applied, plant_params, k4)  # noqa: F821
             for i in range(nx):
                 x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         for i in range(nx):
-            if not (abs(x[i]) <= state_limit):
-                x_log[k + 1, i] = x[i]
+            if not (abs(x[i]) <= limits.state):
+                logs.x[k + 1, i] = x[i]
                 return STATUS_STATE, k + 1
-    finish(n_samples, sigma, x, reference[n_samples], a_prev, has_prev, memory, controller_params, limit_known,
-           scratch)
+    finish(n_samples, t0 + n_samples * timing.sample_period, y, reference[n_samples], sigma, law.params,  # noqa: F821
+           law.state)
     return STATUS_OK, n_samples
 
 
-_SPECIALISED: dict[tuple[str, str, str], Callable[..., tuple[int, int]]] = {}
+_SPECIALISED: dict[tuple, Callable[..., tuple[int, int]]] = {}
 
 
-def period_loop(plant, partition, controller) -> Callable[..., tuple[int, int]]:
-    """The compiled period loop for a plant, a partition and a law family (built once, cached on disk).
+def period_loop(plant, partition, sensor, controller, actuator) -> Callable[..., tuple[int, int]]:
+    """The compiled period loop for one (plant, partition, sensor, law, actuator) family (built once, cached).
 
     Parameters
     ----------
     plant : rlc.plants.Plant
     partition : rlc.partitions.Partition
+    sensor : rlc.sensing.Sensor
     controller : rlc.control.base.ControllerSpec
+    actuator : rlc.actuation.Actuator
 
     Returns
     -------
     callable
-        ``loop(x0, t0, sample_period, substeps, n_samples, n_learned, plant_params, partition_params, coefficients,
-        reference, memory, controller_params, limit, limit_known, state_limit, input_limit, x_log, u_log,
-        sigma_log) -> (status, sample)``.
+        ``loop(x0, t0, timing, n_learned, reference, coefficients, plant_params, partition_params, sensor, law,
+        actuator, limits, logs) -> (status, sample)`` with ``sensor``, ``law``, ``actuator`` each a :class:`Part`.
     """
-    key = (plant.name, partition.name, controller.name)
+    needs = controller.needs()
+    key = (plant.name, partition.name, sensor.name, controller.name, actuator.name, needs.regressor, needs.bounds)
     if key not in _SPECIALISED:
-        _SPECIALISED[key] = specialise(_period_loop, f"{plant.name}__{partition.name}__{controller.name}", {
+        flags = ("A" if needs.regressor else "") + ("B" if needs.bounds else "") or "none"
+        label = "__".join([plant.name, partition.name, sensor.name, controller.name, actuator.name, flags])
+        _SPECIALISED[key] = specialise(_period_loop, label, {
             "dynamics": plant.kernel_dynamics,
             "regressor": partition.kernel_regressor,
             "bounds": partition.kernel_bounds,
+            "measure": sensor.kernel_measure,
             "control": controller.kernel_step,
             "finish": controller.kernel_finish,
-        })
+            "actuate": actuator.kernel_actuate,
+        }, constants={"NEEDS_REGRESSOR": needs.regressor, "NEEDS_BOUNDS": needs.bounds})
     return _SPECIALISED[key]

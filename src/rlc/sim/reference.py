@@ -1,54 +1,64 @@
-"""Plain-Python reference loop with the compiled loop's semantics (ZOH, RK4 sub-steps, memory update).
+"""Plain-Python reference loop with the compiled loop's semantics (the same signal chain, ZOH, RK4 sub-steps).
 
 It advances the plant with :meth:`rlc.plants.base.Plant.advance` (RK4 of its NumPy dynamics, or an engine such
-as MuJoCo) and drives :class:`rlc.control.base.OnlineController` one sample
-at a time — the same path an external engine or a robot driver uses — so comparing it with the compiled loop
-checks the loop itself (indexing, hold, integration, period closing), not just the law.
+as MuJoCo), measures with the sensor's kernel, drives :class:`rlc.control.online.OnlineController` one sample at
+a time — the same path an external engine or a robot driver uses — and applies the actuator's kernel, so
+comparing it with the compiled loop checks the loop itself (indexing, hold, integration, period closing), not
+just the law.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from rlc.control.base import OnlineController
+from rlc.actuation import Actuator
+from rlc.control.online import OnlineController
 from rlc.plants.base import Plant
-from rlc.sim.loop import STATUS_INPUT, STATUS_OK, STATUS_STATE
+from rlc.sensing import Sensor
+from rlc.sim.loop import STATUS_INPUT, STATUS_OK, STATUS_STATE, Logs, Part
 
 
 def reference_period(
     plant: Plant,
     controller: OnlineController,
     *,
+    sensor_part: tuple[Sensor, Part],
+    actuator_part: tuple[Actuator, Part],
     x0: np.ndarray,
     t0: float,
     iteration: int,
-    sample_period: float,
-    substeps: int,
+    options,
     reference: np.ndarray,
-    state_limit: float,
-    input_limit: float,
-    x_log: np.ndarray,
-    u_log: np.ndarray,
-    sigma_log: np.ndarray,
+    logs: Logs,
 ) -> tuple[int, int]:
-    """One period, same arguments and outputs as the compiled loop (see :mod:`rlc.sim.loop`)."""
+    """One period, same arguments and outputs as the compiled loop (see :mod:`rlc.sim.loop`).
+
+    ``options`` is the run's :class:`rlc.sim.runner.SimulationOptions`.
+    """
+    sensor, sensed = sensor_part
+    actuator, actuated = actuator_part
     n_samples = controller.n_samples
+    ts = options.sample_period
     x = np.array(x0, dtype=float)
-    controller.begin_period()
+    y = np.zeros_like(x)
+    applied = np.zeros(plant.n_channels)
     for k in range(n_samples):
-        t = t0 + k * sample_period
-        x_log[k] = x
-        sigma_log[k] = controller.sigma(x, reference[k])
-        u = controller.step(t, x, reference[k])
-        if not np.all(np.abs(u) <= input_limit):
+        t = t0 + k * ts
+        logs.x[k] = x
+        sensor.kernel_measure(k, t, x, sensed.params, sensed.state, y)
+        logs.sigma[k] = controller.sigma(y, reference[k])
+        command = controller.step(t, y, reference[k])
+        if not np.all(np.abs(command) <= options.input_limit):
             return STATUS_INPUT, k
-        u = np.clip(u, -controller.torque_limit, controller.torque_limit)
-        u_log[k] = u
-        x = plant.advance(t, x, u, sample_period=sample_period, substeps=substeps, iteration=iteration)
-        if not np.all(np.abs(x) <= state_limit):
-            x_log[k + 1] = x
+        actuator.kernel_actuate(k, t, command, actuated.params, actuated.state, applied)
+        logs.u[k] = applied
+        x = plant.advance(t, x, applied.copy(), sample_period=ts, substeps=options.substeps, iteration=iteration)
+        if not np.all(np.abs(x) <= options.state_limit):
+            logs.x[k + 1] = x
             return STATUS_STATE, k + 1
-    x_log[n_samples] = x
-    sigma_log[n_samples] = controller.sigma(x, reference[n_samples])
-    controller.end_period(x, reference[n_samples])
+    t_end = t0 + n_samples * ts
+    logs.x[n_samples] = x
+    sensor.kernel_measure(n_samples, t_end, x, sensed.params, sensed.state, y)
+    logs.sigma[n_samples] = controller.sigma(y, reference[n_samples])
+    controller.close_period(y, reference[n_samples], t=t_end)
     return STATUS_OK, n_samples

@@ -2,9 +2,9 @@
 
 Metrics per iteration i (or period), over the samples ``t_0 .. t_N`` of that iteration:
 
-* ``max_abs_e`` — ``max_k |x_{1,d,j}(t_k) − x_{1,j}(t_k)|`` per channel (rad for a robot);
+* ``max_abs_e`` — ``max_k |x_{1,d,j}(t_k) − x_{1,j}(t_k)|`` per channel, of the true state (rad for a robot);
 * ``rms_sigma`` — ``(mean_k ‖σ(t_k)‖²)^½``;
-* ``max_abs_u`` — ``max_k max_j |u_j(t_k)|`` of the applied input (N·m);
+* ``max_abs_u`` — ``max_k max_j |u_j(t_k)|`` of the applied input (N·m for a robot);
 * ``chattering`` — total variation of the applied input per second, ``Σ_k Σ_j |u_j[k+1] − u_j[k]| / T_f``
   (N·m/s);
 * with the true γ known: ``E`` = ``E_i`` of eq. (13) at ``t = T_f`` (rectangle rule over the samples),
@@ -26,22 +26,29 @@ class Trial:
     ----------
     time : ndarray, shape (N + 1,)
         Sample times, s (absolute in repetitive mode).
-    x, x_desired : ndarray, shape (N + 1, m n)
-        Actual and desired state at the samples.
+    x : ndarray, shape (N + 1, m n)
+        True state at the samples.
     sigma : ndarray, shape (N + 1, n)
-        σ at the samples.
+        σ at the samples, as the controller computed it from its measurement.
     u : ndarray, shape (N, n)
-        Input held over ``[t_k, t_{k+1})``.
-    memory : ndarray, shape (N, p)
-        Learning memory ``v_i`` used during this iteration.
+        Applied input, held over ``[t_k, t_{k+1})``.
+    memory : ndarray
+        The law's memory used during this iteration (``v_i``, (N, p), for RLC).
+    reference : ndarray, shape (N + 1, (m + 1) n)
+        The period's reference ``[x̄_d, x_d^{(m)}]`` (shared by every trial of a run, not copied).
     """
 
     time: np.ndarray
     x: np.ndarray
-    x_desired: np.ndarray
     sigma: np.ndarray
     u: np.ndarray
     memory: np.ndarray
+    reference: np.ndarray
+
+    @property
+    def x_desired(self) -> np.ndarray:
+        """Desired state at the samples, shape (N + 1, m n)."""
+        return self.reference[:, : self.x.shape[1]]
 
 
 @dataclass
@@ -53,6 +60,8 @@ class RunResult:
     mode : str
     sample_period : float
         s.
+    reference : ndarray, shape (N + 1, (m + 1) n)
+        One period's reference ``[x̄_d, x_d^{(m)}]``.
     metrics : dict of str to ndarray
         Per-iteration metrics, each of length ``iterations`` (``max_abs_e`` has shape (iterations, n)).
     trials : list of Trial
@@ -67,6 +76,7 @@ class RunResult:
 
     mode: str
     sample_period: float
+    reference: np.ndarray | None = None
     metrics: dict[str, np.ndarray] = field(default_factory=dict)
     trials: list[Trial] = field(default_factory=list)
     kept: list[int] = field(default_factory=list)

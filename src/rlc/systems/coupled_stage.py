@@ -21,6 +21,7 @@ import math
 import numba as nb
 import numpy as np
 
+from rlc.signals import Signals
 from rlc.systems.system import NormalFormSystem
 
 PERIOD = 2.0
@@ -122,4 +123,5 @@ system = NormalFormSystem(
     phi=true_phi,
     theta=true_theta,
     description=__doc__.split("\n\n")[0],
+    signals=Signals(("p1", "p2"), ("m", "m"), ("F1", "F2"), ("N", "N"), 2),
 )

@@ -22,6 +22,7 @@ import math
 import numba as nb
 import numpy as np
 
+from rlc.signals import Signals
 from rlc.systems.system import NormalFormSystem
 
 J, FRICTION, MGL, K0, EPSILON, RESISTANCE, INDUCTANCE, K_B = 0.5, 0.2, 2.0, 1.0, 0.3, 1.0, 0.5, 0.5
@@ -121,4 +122,5 @@ system = NormalFormSystem(
     phi=true_phi,
     theta=true_theta,
     description=__doc__.split("\n\n")[0],
+    signals=Signals(("q",), ("rad",), ("u",), ("V",), 3),
 )

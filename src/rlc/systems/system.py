@@ -12,12 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlc.diagnostics import Truth
 from rlc.errors import InvalidParameterError, ShapeError
 from rlc.partitions.normal_form import NormalFormPartition
 from rlc.plants.normal_form import NormalFormPlant
+from rlc.signals import Signals
 from rlc.surface import SlidingSurface
 from rlc.trajectory import Trajectory
+from rlc.truth import Truth
 from rlc.validation import finite_array
 
 
@@ -41,6 +42,9 @@ class NormalFormSystem:
     phi, theta : callable, optional
         The truth's ``φ(t)`` (flat, eta layout) and ``θ(t)`` (flat, xi layout), for the true γ.
     description : str
+    signals : Signals, optional
+        Names and units of the output ``x_1`` and of the input per channel (``y1..``, ``u1..``, unit ``1`` if
+        omitted): figures, storage and the report use them.
     """
 
     name: str
@@ -64,9 +68,14 @@ class NormalFormSystem:
     phi: Callable | None = None
     theta: Callable | None = None
     description: str = ""
+    signals: Signals | None = None
 
     def __post_init__(self) -> None:
         nx = self.order * self.n_channels
+        if self.signals is not None and (self.signals.n_channels != self.n_channels or
+                                         self.signals.order != self.order):
+            raise ShapeError(f"signals describe {self.signals.n_channels} channels of order {self.signals.order}; "
+                             f"the system has {self.n_channels} of order {self.order}")
         low = finite_array("box_low", self.box_low, shape=(nx,))
         high = finite_array("box_high", self.box_high, shape=(nx,))
         if np.any(low >= high):
@@ -79,7 +88,7 @@ class NormalFormSystem:
     def plant(self) -> NormalFormPlant:
         """The truth as a plant."""
         return NormalFormPlant(order=self.order, n_channels=self.n_channels, f=self.f, h=self.h, d=self.d,
-                               B=self.B, name=self.name)
+                               B=self.B, name=self.name, signals=self.signals)
 
     def partition(self, surface: SlidingSurface) -> NormalFormPartition:
         """The designer's partition for the surface ``surface`` (of order m)."""

@@ -1,0 +1,209 @@
+"""Any control law for an online loop: one call per sample, as a robot driver uses it.
+
+:class:`OnlineController` runs the same compiled kernels as the simulation loop — σ (eq. 5/23), the partition's
+``A`` and bounds when the law needs them, the law's step — one sample at a time from Python, and closes each
+period with the law's finish kernel and its Python-side processing.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from rlc.atomic import atomic_path
+from rlc.control.base import ControllerSpec, LawContext, sigma_into
+from rlc.errors import InvalidParameterError, ShapeError
+from rlc.partitions.base import Partition
+from rlc.trajectory import Trajectory, fingerprint, reference_samples
+from rlc.validation import finite_array
+
+
+class OnlineController:
+    """Any control law for an online loop: one call per sample.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        The law and its parameters.
+    partition : Partition
+        What the controller knows (``A``, ``l_g``, ``ρ_BB``, σ).
+    n_samples : int
+        Samples per period ``N = T_f / T_s``.
+    sample_period : float
+        ``T_s``, s.
+    memory : ndarray, optional
+        Initial memory (continue learning); the law's initial memory by default. Copied.
+    torque_limit : ndarray, shape (n,), optional
+        Actuator limit the law may take into account (``limit_known``); none by default.
+    limit_known : bool
+        Whether the law may use the limit (learning laws skip saturated samples).
+    known_delay : int
+        Samples of command delay the law knows of (the shifted law's lead is 1 + this).
+    trajectory : Trajectory, optional
+        The task; its reference is sampled once, so :meth:`step` needs only ``(t, y)``. Without it, pass the
+        reference to :meth:`step` and :meth:`end_period`.
+    periodic : bool
+        Whether the memory is periodic (repetitive mode): a law's between-period filter then wraps around.
+
+    Examples
+    --------
+    A robot driver's loop (repetitive mode: the same calls, period after period)::
+
+        controller = OnlineController(RLCGains(), partition, n_samples=N, sample_period=Ts, trajectory=task)
+        for period in range(P):
+            controller.begin_period()
+            for k in range(N):
+                u = controller.step(k * Ts, read_state())   # once per sample
+                apply_torque(u)                             # held until the next sample
+            controller.end_period(read_state())
+        controller.save("memory.npz")                       # and OnlineController.load next session
+    """
+
+    def __init__(
+        self,
+        spec: ControllerSpec,
+        partition: Partition,
+        *,
+        n_samples: int,
+        sample_period: float,
+        memory: np.ndarray | None = None,
+        torque_limit: np.ndarray | None = None,
+        limit_known: bool = False,
+        known_delay: int = 0,
+        trajectory: Trajectory | None = None,
+        periodic: bool = False,
+    ) -> None:
+        if n_samples < 1:
+            raise InvalidParameterError(f"n_samples must be >= 1, got {n_samples}")
+        self.spec = spec
+        self.partition = partition
+        self.n_samples = int(n_samples)
+        self.sample_period = float(sample_period)
+        self.periodic = bool(periodic)
+        shape = spec.memory_shape(self.n_samples, partition)
+        if memory is None:
+            initial = spec.initial_memory(self.n_samples, partition)
+        else:
+            initial = finite_array("memory", memory)
+            if initial.shape != shape:
+                raise ShapeError(f"memory must have shape {shape}, got {initial.shape}")
+            initial = initial.copy()
+        n = partition.n_channels
+        self.torque_limit = np.full(n, np.inf) if torque_limit is None else np.array(torque_limit, dtype=float)
+        if self.torque_limit.shape != (n,) or np.any(np.isnan(self.torque_limit)) or np.any(self.torque_limit <= 0):
+            raise ShapeError(f"torque_limit must be {n} positive values (inf for none), got {torque_limit!r}")
+        self.limit_known = bool(limit_known)
+        known_limit = self.torque_limit if self.limit_known else np.full(n, np.inf)
+        self.context = LawContext(self.sample_period, self.n_samples, known_limit, int(known_delay))
+        self.params = spec.kernel_params(self.context, partition)
+        self.state = spec.init_state(initial, partition, self.context)
+        self.needs = spec.needs()
+        self._partition_params = partition.kernel_params()
+        self._coefficients = partition.surface.full_coefficients()
+        self._sigma = np.zeros(n)
+        self._a = np.zeros((n, partition.n_learned))
+        self._next_sample = 0
+        self._continuing = False
+        self.reference = None
+        if trajectory is not None:
+            times = np.arange(self.n_samples + 1) * self.sample_period
+            self.reference = reference_samples(trajectory, times, partition.order)
+
+    @property
+    def memory(self) -> np.ndarray:
+        """The law's memory (its own array: changes as the controller learns)."""
+        return self.state.memory
+
+    def begin_period(self, *, continuing: bool | None = None) -> None:
+        """Start a trial (or period): the next :meth:`step` is sample 0. ``continuing`` (default: whether a
+        period was closed before) says the state carries over from the last period without a reset."""
+        self.spec.begin_period(self.state, continuing=self._continuing if continuing is None else continuing)
+        self._next_sample = 0
+
+    def sigma(self, y: np.ndarray, x_desired: np.ndarray) -> np.ndarray:
+        """σ (eq. 5/23) at one sample, shape (n,), from the first m blocks of ``x_desired``."""
+        out = np.zeros(self.partition.n_channels)
+        sigma_into(np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(x_desired, dtype=float),
+                   self._coefficients, out)
+        return out
+
+    def step(self, t: float, y: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+        """Command for the next sample of the period.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        y : ndarray, shape (m n,)
+            Measured state.
+        reference : ndarray, shape ((m + 1) n,), optional
+            Desired ``[x̄_d, x_d^{(m)}]`` at this sample; from the controller's trajectory if omitted.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The commanded input (the actuator clips it to its limit).
+        """
+        k = self._next_sample
+        if k >= self.n_samples:
+            raise InvalidParameterError(f"period has {self.n_samples} samples; call end_period() first")
+        y = np.ascontiguousarray(y, dtype=float)
+        reference = self._reference_at(k, reference)
+        sigma = self._sigma
+        sigma_into(y, reference, self._coefficients, sigma)
+        partition_params = self._partition_params
+        if self.needs.regressor:
+            self.partition.kernel_regressor(float(t), y, partition_params, self._a)
+        l_g, rho_bb = self.partition.kernel_bounds(float(t), y, reference, partition_params) \
+            if self.needs.bounds else (0.0, 0.0)
+        u = np.zeros(self.partition.n_channels)
+        self.spec.kernel_step(k, float(t), y, reference, sigma, self._a, l_g, rho_bb, self.params, self.state, u)
+        self._next_sample = k + 1
+        return u
+
+    def _reference_at(self, k: int, reference: np.ndarray | None) -> np.ndarray:
+        if reference is not None:
+            return np.ascontiguousarray(reference, dtype=float)
+        if self.reference is None:
+            raise InvalidParameterError("no trajectory was given to the controller: pass the reference")
+        return self.reference[k]
+
+    def close_period(self, y_end: np.ndarray, reference_end: np.ndarray | None = None, *, t: float = 0.0) -> None:
+        """Close the period with the measurement at ``t = T_f`` (laws that learn from the next sample use it) and
+        run the law's between-period processing."""
+        y_end = np.ascontiguousarray(y_end, dtype=float)
+        reference_end = self._reference_at(self.n_samples, reference_end)
+        self.spec.kernel_finish(self.n_samples, float(t), y_end, reference_end, self.sigma(y_end, reference_end),
+                                self.params, self.state)
+        self.spec.after_period(self.state, context=self.context, periodic=self.periodic)
+        self._continuing = True
+
+    def end_period(self, y_end: np.ndarray, reference_end: np.ndarray | None = None, *, t: float = 0.0) -> None:
+        """:meth:`close_period`, then :meth:`begin_period` of the next period (which continues this one)."""
+        self.close_period(y_end, reference_end, t=t)
+        self.begin_period()
+
+    def _identity(self) -> dict[str, object]:
+        reference = self.reference if self.reference is not None else np.zeros((1, 1))
+        return {"law": self.spec.name, "n_samples": self.n_samples, "sample_period": self.sample_period,
+                "shape": list(self.memory.shape),
+                "task": fingerprint(reference, self.sample_period, self.memory.shape[1])}
+
+    def save(self, path: str | Path) -> None:
+        """Save the learning memory (atomically) with what it belongs to: law, sampling, shape, task."""
+        with atomic_path(path) as temporary, open(temporary, "wb") as stream:
+            np.savez(stream, memory=self.memory, identity=json.dumps(self._identity()))
+
+    def load(self, path: str | Path) -> None:
+        """Continue from a memory saved by :meth:`save`; refuses one of another law, sampling, shape or task."""
+        with np.load(path, allow_pickle=False) as saved:
+            identity = json.loads(str(saved["identity"]))
+            memory = saved["memory"]
+        mine = self._identity()
+        for key in ("law", "n_samples", "sample_period", "shape", "task"):
+            if identity[key] != mine[key]:
+                raise ShapeError(f"{path}: the saved memory's {key} is {identity[key]!r}, this controller's is "
+                                 f"{mine[key]!r}")
+        self.memory[...] = memory

@@ -1,0 +1,1 @@
+"""Neutral physics shared by truth (plants), knowledge (partitions), baselines and robot models."""
