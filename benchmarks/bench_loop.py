@@ -1,10 +1,13 @@
-"""Speed of the compiled loop against the Python reference loop, in one invocation.
+"""Speed of the compiled loop against the Python reference loop and a hand-written loop, in one invocation.
 
 Writes ``benchmarks/results.json`` with ``compiled_samples_per_s`` (the compiled period loop alone, the
 paper's plant and law, default sub-steps), ``simulate_samples_per_s`` (the same through ``simulate``, with its
-per-iteration bookkeeping), ``reference_samples_per_s``, their ratio ``speedup``, ``paper_three_modes_s``
-(the paper's three 50-iteration runs, compiled), ``jit_compile_s`` (a fresh process with an empty Numba
-cache) and ``cached_start_s`` (a fresh process with the cache warm: import plus the first one-trial run).
+per-iteration bookkeeping), ``reference_samples_per_s``, their ratio ``speedup``,
+``simulate_one_iteration_over_loop`` (``simulate(iterations=1)`` against one call of the period loop: the
+overhead around the loop; target ≤ 1.2), ``loop_over_handwritten`` (the generic compiled loop against the same
+law in a minimal hand-written Numba loop, :mod:`handwritten`; target ≤ 1.2), ``paper_three_modes_s`` (the
+paper's three 50-iteration runs, compiled), ``jit_compile_s`` (a fresh process with an empty Numba cache) and
+``cached_start_s`` (a fresh process with the cache warm: import plus the first one-trial run).
 """
 
 from __future__ import annotations
@@ -19,10 +22,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from handwritten import handwritten_period
 
-from rlc import RLCGains, SimulationOptions, SineCubedTrajectory, TwoLinkArm, TwoLinkPartition, simulate
+from rlc import Actuator, PerfectSensor, RLCGains, SimulationOptions, SineCubedTrajectory, TwoLinkArm, TwoLinkPartition, simulate
 from rlc.atomic import write_text
-from rlc.sim.loop import period_loop
+from rlc.control.base import LawContext
+from rlc.sim.keep import KEEP_NONE
+from rlc.sim.loop import Limits, Logs, Part, Timing, period_loop
 
 HERE = Path(__file__).resolve().parent
 
@@ -72,27 +78,56 @@ def main() -> None:
     n = options.samples_per_period(trajectory.duration)
     times = np.arange(n + 1) * options.sample_period
     reference = np.ascontiguousarray(np.concatenate(list(trajectory.derivatives(times, 2)), axis=-1))
-    law = RLCGains()
-    loop = period_loop(plant, partition, law)
-    args = [plant.kernel_params(), partition.kernel_params(), partition.surface.full_coefficients()]
-    x_log, u_log, s_log = np.zeros((n + 1, 4)), np.zeros((n, 2)), np.zeros((n + 1, 2))
-    no_limit = np.full(2, np.inf)
+    law, sensor, actuator = RLCGains(), PerfectSensor(), Actuator()
+    loop = period_loop(plant, partition, sensor, law, actuator)
+    context = LawContext(options.sample_period, n, np.full(2, np.inf))
+    logs = Logs(np.zeros((n + 1, 4)), np.zeros((n, 2)), np.zeros((n + 1, 2)))
+    sensor_part = Part(sensor.kernel_params(state_dim=4, n_channels=2, sample_period=options.sample_period),
+                       sensor.init_state(state_dim=4, n_channels=2, n_samples=n))
+    actuator_part = Part(actuator.kernel_params(n_channels=2, sample_period=options.sample_period),
+                         actuator.init_state(n_channels=2))
+    fixed = (Timing(options.sample_period, options.substeps, n), partition.n_learned, reference,
+             partition.surface.full_coefficients(), plant.kernel_params(), partition.kernel_params(), sensor_part)
+    limits = Limits(options.state_limit, options.input_limit)
     periods = 200
 
-    def kernel_run():
+    def kernel_run(count=periods):
         memory = np.zeros((n, partition.n_learned))
-        for _ in range(periods):
-            loop(reference[0, :4].copy(), 0.0, options.sample_period, options.substeps, n, partition.n_learned,
-                 *args, reference, memory, law.kernel_params(), no_limit, False, options.state_limit,
-                 options.input_limit, x_log, u_log, s_log)
+        law_part = Part(law.kernel_params(context, partition), law.init_state(memory, partition, context))
+        for _ in range(count):
+            law.begin_period(law_part.state, continuing=False)
+            loop(reference[0, :4].copy(), 0.0, *fixed, law_part, actuator_part, limits, logs)
+        return memory
 
     kernel_run()
     compiled_samples_per_s = periods * n / best_of(3, kernel_run)
 
+    # the same law written out by hand, checked to give the same trial
+    model = plant.parameters
+    friction = np.array([model.f_c, model.friction_bound, model.theta_s, model.delta_s, model.f_v])
+    hand_logs = (np.zeros((n + 1, 4)), np.zeros((n, 2)), np.zeros((n + 1, 2)))
+
+    def hand_run(count=periods):
+        memory = np.zeros((n, partition.n_learned))
+        for _ in range(count):
+            handwritten_period(reference[0, :4].copy(), reference, memory, model.lumped(), friction, 2.0, 1.2,
+                               partition.l_g, law.beta_ff, law.beta_fb, law.boundary_layer, options.sample_period,
+                               options.substeps, *hand_logs)
+        return memory
+
+    np.testing.assert_allclose(hand_run(3), kernel_run(3), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(hand_logs[0], logs.x, rtol=0, atol=1e-10)
+    handwritten_samples_per_s = periods * n / best_of(3, hand_run)
+
     def simulate_run():
-        simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset", iterations=periods, keep_every=0)
+        simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset", iterations=periods, keep=KEEP_NONE)
 
     simulate_samples_per_s = periods * n / best_of(3, simulate_run)
+    memory = np.zeros((n, partition.n_learned))
+    law_part = Part(law.kernel_params(context, partition), law.init_state(memory, partition, context))
+    one_loop = best_of(20, lambda: loop(reference[0, :4].copy(), 0.0, *fixed, law_part, actuator_part, limits, logs))
+    one_simulate = best_of(20, lambda: simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset",
+                                                iterations=1))
 
     def reference_run():
         simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset", iterations=1, engine="reference")
@@ -105,11 +140,16 @@ def main() -> None:
 
     paper_three_modes_s = best_of(3, paper_three_modes)
 
+    path = HERE / "results.json"
+    previous = json.loads(path.read_text()) if path.exists() else {}
     results = {
         "compiled_samples_per_s": compiled_samples_per_s,
         "simulate_samples_per_s": simulate_samples_per_s,
         "reference_samples_per_s": reference_samples_per_s,
         "speedup": compiled_samples_per_s / reference_samples_per_s,
+        "handwritten_samples_per_s": handwritten_samples_per_s,
+        "loop_over_handwritten": handwritten_samples_per_s / compiled_samples_per_s,
+        "simulate_one_iteration_over_loop": one_simulate / one_loop,
         "paper_three_modes_s": paper_three_modes_s,
         "jit_compile_s": jit_compile_s,
         "cached_start_s": warm[3],
@@ -119,7 +159,7 @@ def main() -> None:
         "machine": {"python": platform.python_version(), "processor": platform.machine(), "cpus": os.cpu_count()},
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    write_text(HERE / "results.json", json.dumps(results, indent=2) + "\n")
+    write_text(path, json.dumps({**previous, **results}, indent=2) + "\n")
     for key, value in results.items():
         print(f"{key:26s} {value}")
 

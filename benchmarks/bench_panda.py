@@ -3,7 +3,9 @@
 Parts, in microseconds per 1 ms sample: the partition's ``A(x̄)`` (n + 1 Pinocchio regressor calls and the base
 parameter selection), the controller step (``OnlineController.step``: σ, A, bounds and the compiled RLC law),
 the plant (``MuJoCoArm.advance``: two MuJoCo sub-steps with the held input) and the whole loop as
-``simulate`` runs it (with its logging). Written into ``benchmarks/results.json`` under ``"panda_loop"``.
+``simulate`` runs it (with its logging), for RLC (``panda_rlc_loop_us``) and for PD feedback with the same gains
+(``panda_pd_loop_us``: the PD law needs no regressor, so the loop computes none). Written into
+``benchmarks/results.json`` under ``"panda_loop"``.
 """
 
 from __future__ import annotations
@@ -15,10 +17,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from rlc import OnlineController, RLCGains, simulate
+from rlc import OnlineController, simulate
 from rlc.atomic import write_text
 from rlc.experiments.build import build_case
 from rlc.experiments.schema import load
+from rlc.sim.keep import KEEP_NONE
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -60,16 +63,24 @@ def main() -> None:
                                                               substeps=setup.options.substeps)),
         "bare_mj_step_us": per_call_us(lambda: mujoco.mj_step(plant.mj_model, plant.mj_data)),
     }
-    periods = 3
-    start = time.perf_counter()
-    simulate(plant, partition, setup.trajectory, controller=setup.controller, mode="repetitive", iterations=periods,
-             options=setup.options, keep_every=0)
-    loop_us = (time.perf_counter() - start) / (periods * setup.n_samples) * 1e6
+    def loop_us(name: str) -> float:
+        case_setup = setup if name == "rlc" else build_case(name, experiment.cases[name], seed=0)
+        simulate(case_setup.plant, case_setup.partition, case_setup.trajectory, iterations=1,  # compile, load
+                 **{**case_setup.simulate_kwargs(), "keep": KEEP_NONE})
+        periods = 2
+        start = time.perf_counter()
+        simulate(case_setup.plant, case_setup.partition, case_setup.trajectory, iterations=periods,
+                 **{**case_setup.simulate_kwargs(), "keep": KEEP_NONE})
+        return (time.perf_counter() - start) / (periods * case_setup.n_samples) * 1e6
+
+    rlc_us, pd_us = loop_us("rlc"), loop_us("pd")
     section = {
         **parts,
-        "loop_us": loop_us,
+        "loop_us": rlc_us,
+        "panda_rlc_loop_us": rlc_us,
+        "panda_pd_loop_us": pd_us,
         "controller_without_partition_us": parts["controller_step_us"] - parts["partition_us"],
-        "loop_over_bare_mj_step": loop_us / parts["bare_mj_step_us"],
+        "loop_over_bare_mj_step": rlc_us / parts["bare_mj_step_us"],
         "substeps": setup.options.substeps,
         "n_learned": partition.n_learned,
         "dof": n,

@@ -39,8 +39,8 @@ def _version(value: bool) -> None:
         raise typer.Exit(0)
 
 
-def _run_with_progress(work, quiet: bool):
-    """Run ``work(progress)`` under a progress bar per case; bad input exits 2."""
+def _run_with_progress(work, quiet: bool, units: dict[str, str]):
+    """Run ``work(progress)`` under a progress bar per case (errors in ``units[case]``); bad input exits 2."""
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("max|e| {task.fields[error]}"), TimeElapsedColumn(),
                   console=console, disable=quiet, transient=False) as bar:
@@ -52,12 +52,17 @@ def _run_with_progress(work, quiet: bool):
                 if quiet or not console.is_terminal:
                     console.print(f"running case {case}: {total} iteration(s)", highlight=False)
             if done:
-                bar.update(tasks[case], completed=done, error=f"{error:.2e} rad")
+                bar.update(tasks[case], completed=done, error=f"{error:.2e} {units.get(case, '')}".rstrip())
 
         try:
             return work(progress)
         except (ConfigError, RLCError) as error:
             raise _fail(str(error)) from None
+
+
+def _units(setups) -> dict[str, str]:
+    """The tracking error's unit of each case."""
+    return {name: setup.plant.signals.error_unit() for name, setup in setups.items()}
 
 
 @app.callback()
@@ -93,7 +98,7 @@ def run(
     folder = out if out is not None else Path("runs") / experiment.name
     outcome = _run_with_progress(
         lambda progress: run_experiment(experiment, folder, resume_dir=resume, progress=progress, setups=setups),
-        quiet)
+        quiet, _units(setups))
     for message in outcome.messages:
         console.print(message, highlight=False, soft_wrap=True)
     console.print(f"results in {folder}/ (report: {folder / 'report.md'})", highlight=False)
@@ -122,7 +127,7 @@ def compare(
         raise _fail(str(error)) from None
     folder = out if out is not None else Path("runs") / comparison.config.name
     outcome = _run_with_progress(lambda progress: run_cases(comparison.config, folder, progress=progress,
-                                                            setups=setups), quiet)
+                                                            setups=setups), quiet, _units(setups))
     write_comparison(folder, comparison)
     console.print(f"comparison in {folder / 'comparison.csv'}, report {folder / 'report.md'}", highlight=False)
     if outcome.interrupted:

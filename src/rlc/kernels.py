@@ -95,3 +95,29 @@ def specialise(template: Callable[..., object], label: str, bindings: dict[str, 
     digest = hashlib.sha256(fingerprint.encode())
     _DIGESTS[id(function)] = digest.hexdigest()
     return function
+
+
+class FixedSignature:
+    """Calls a compiled kernel from Python without the dispatcher's type resolution after the first call.
+
+    Numba's dispatcher types every argument on every call (microseconds for NamedTuples of arrays). A loop that
+    calls one kernel with arguments of one fixed type (an online controller at 1 kHz, the reference loop) can
+    call the compiled entry point directly: the first call goes through the dispatcher (compiling or loading the
+    cache), later calls skip it. The caller guarantees fixed argument types (same dtypes, ranks and layouts);
+    plain Python functions are called as they are.
+    """
+
+    def __init__(self, function: Callable[..., object]) -> None:
+        self.function = function
+        self._entry: Callable[..., object] | None = None
+
+    def __call__(self, *args: object) -> object:
+        if self._entry is not None:
+            return self._entry(*args)
+        result = self.function(*args)
+        if is_compiled(self.function):
+            signature = tuple(self.function.typeof_pyval(arg) for arg in args)
+            overload = self.function.overloads.get(signature)
+            if overload is not None:
+                self._entry = overload.entry_point
+        return result

@@ -50,7 +50,7 @@ def sigma_into(x, reference, coefficients, out):  # pragma: no cover - compiled
         out[i] = s
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def saturates(u, limit):  # pragma: no cover - compiled
     """True if any ``|u_j| > limit_j``."""
     for i in range(u.shape[0]):

@@ -2,22 +2,75 @@
 
 :class:`OnlineController` runs the same compiled kernels as the simulation loop — σ (eq. 5/23), the partition's
 ``A`` and bounds when the law needs them, the law's step — one sample at a time from Python, and closes each
-period with the law's finish kernel and its Python-side processing.
+period with the law's finish kernel and its Python-side processing. The per-sample work is one compiled call
+(:func:`online_kernels`: σ, ``A`` if the partition's regressor is compiled, bounds and the law fused), called
+through its entry point so Python pays no type resolution per sample.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 
 from rlc.atomic import atomic_path
 from rlc.control.base import ControllerSpec, LawContext, sigma_into
 from rlc.errors import InvalidParameterError, ShapeError
+from rlc.kernels import FixedSignature, is_compiled, specialise
 from rlc.partitions.base import Partition
 from rlc.trajectory import Trajectory, fingerprint, reference_samples
 from rlc.validation import finite_array
+
+
+def _online_step(k, t, y, reference, coefficients, partition_params, a, params, state, sigma, u):  # pragma: no cover
+    """σ, ``A`` (if compiled and needed), the bounds (if needed) and the law's command for one sample."""
+    sigma_into(y, reference, coefficients, sigma)
+    if COMPILED_REGRESSOR:  # noqa: F821 - bound by specialise
+        regressor(t, y, partition_params, a)  # noqa: F821
+    l_g = 0.0
+    rho_bb = 0.0
+    if NEEDS_BOUNDS:  # noqa: F821
+        l_g, rho_bb = bounds(t, y, reference, partition_params)  # noqa: F821
+    control(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u)  # noqa: F821
+
+
+def _online_finish(n_samples, t, y, reference, coefficients, params, state, sigma):  # pragma: no cover - compiled
+    """σ at ``t = T_f`` and the law's finish kernel."""
+    sigma_into(y, reference, coefficients, sigma)
+    finish(n_samples, t, y, reference, sigma, params, state)  # noqa: F821
+
+
+@nb.njit(cache=True)
+def _no_regressor(t, y, params, a):  # pragma: no cover - compiled
+    """Stands in for a regressor that is not compiled (the controller calls it from Python instead)."""
+
+
+_ONLINE: dict[tuple, tuple[Callable[..., None], Callable[..., None]]] = {}
+
+
+def online_kernels(partition: Partition, spec: ControllerSpec) -> tuple[Callable[..., None], Callable[..., None]]:
+    """The fused per-sample kernel and the period-closing kernel of a (partition, law) family (built once).
+
+    Returns
+    -------
+    (step, finish)
+        ``step(k, t, y, reference, coefficients, partition_params, a, params, state, sigma, u)`` and
+        ``finish(n_samples, t, y, reference, coefficients, params, state, sigma)``.
+    """
+    needs = spec.needs()
+    compiled_regressor = needs.regressor and is_compiled(partition.kernel_regressor)
+    key = (partition.name, spec.name, compiled_regressor, needs.bounds)
+    if key not in _ONLINE:
+        label = f"{partition.name}__{spec.name}__{'A' if compiled_regressor else ''}{'B' if needs.bounds else ''}"
+        bindings = {"regressor": partition.kernel_regressor if compiled_regressor else _no_regressor,
+                    "bounds": partition.kernel_bounds, "control": spec.kernel_step}
+        constants = {"COMPILED_REGRESSOR": compiled_regressor, "NEEDS_BOUNDS": needs.bounds}
+        _ONLINE[key] = (specialise(_online_step, label, bindings, constants=constants),
+                        specialise(_online_finish, f"{spec.name}", {"finish": spec.kernel_finish}))
+    return _ONLINE[key]
 
 
 class OnlineController:
@@ -100,7 +153,13 @@ class OnlineController:
         self.params = spec.kernel_params(self.context, partition)
         self.state = spec.init_state(initial, partition, self.context)
         self.needs = spec.needs()
+        step, finish = online_kernels(partition, spec)
+        self._step = FixedSignature(step)
+        self._finish = FixedSignature(finish)
+        self._python_regressor = self.needs.regressor and not is_compiled(partition.kernel_regressor)
         self._partition_params = partition.kernel_params()
+        self._state_dim = partition.order * n
+        self._reference_length = (partition.order + 1) * n
         self._coefficients = partition.surface.full_coefficients()
         self._sigma = np.zeros(n)
         self._a = np.zeros((n, partition.n_learned))
@@ -121,6 +180,11 @@ class OnlineController:
         period was closed before) says the state carries over from the last period without a reset."""
         self.spec.begin_period(self.state, continuing=self._continuing if continuing is None else continuing)
         self._next_sample = 0
+
+    @property
+    def last_sigma(self) -> np.ndarray:
+        """σ of the last :meth:`step` (or of the measurement that closed the period), shape (n,); a copy."""
+        return self._sigma.copy()
 
     def sigma(self, y: np.ndarray, x_desired: np.ndarray) -> np.ndarray:
         """σ (eq. 5/23) at one sample, shape (n,), from the first m blocks of ``x_desired``."""
@@ -149,23 +213,31 @@ class OnlineController:
         k = self._next_sample
         if k >= self.n_samples:
             raise InvalidParameterError(f"period has {self.n_samples} samples; call end_period() first")
-        y = np.ascontiguousarray(y, dtype=float)
+        y = self._measurement(y)
         reference = self._reference_at(k, reference)
-        sigma = self._sigma
-        sigma_into(y, reference, self._coefficients, sigma)
-        partition_params = self._partition_params
-        if self.needs.regressor:
-            self.partition.kernel_regressor(float(t), y, partition_params, self._a)
-        l_g, rho_bb = self.partition.kernel_bounds(float(t), y, reference, partition_params) \
-            if self.needs.bounds else (0.0, 0.0)
+        t = float(t)
+        if self._python_regressor:
+            self.partition.kernel_regressor(t, y, self._partition_params, self._a)
         u = np.zeros(self.partition.n_channels)
-        self.spec.kernel_step(k, float(t), y, reference, sigma, self._a, l_g, rho_bb, self.params, self.state, u)
+        self._step(k, t, y, reference, self._coefficients, self._partition_params, self._a, self.params, self.state,
+                   self._sigma, u)
         self._next_sample = k + 1
         return u
 
+    def _measurement(self, y: np.ndarray) -> np.ndarray:
+        """``y`` as a contiguous float64 vector of the state's length (the compiled kernels read it unchecked)."""
+        y = np.ascontiguousarray(y, dtype=np.float64)
+        if y.shape != (self._state_dim,):
+            raise ShapeError(f"the measured state must have shape ({self._state_dim},), got {y.shape}")
+        return y
+
     def _reference_at(self, k: int, reference: np.ndarray | None) -> np.ndarray:
         if reference is not None:
-            return np.ascontiguousarray(reference, dtype=float)
+            reference = np.ascontiguousarray(reference, dtype=np.float64)
+            if reference.shape != (self._reference_length,):
+                raise ShapeError(f"the reference must have shape ({self._reference_length},) "
+                                 f"([x̄_d, x_d^(m)]), got {reference.shape}")
+            return reference
         if self.reference is None:
             raise InvalidParameterError("no trajectory was given to the controller: pass the reference")
         return self.reference[k]
@@ -173,10 +245,10 @@ class OnlineController:
     def close_period(self, y_end: np.ndarray, reference_end: np.ndarray | None = None, *, t: float = 0.0) -> None:
         """Close the period with the measurement at ``t = T_f`` (laws that learn from the next sample use it) and
         run the law's between-period processing."""
-        y_end = np.ascontiguousarray(y_end, dtype=float)
+        y_end = self._measurement(y_end)
         reference_end = self._reference_at(self.n_samples, reference_end)
-        self.spec.kernel_finish(self.n_samples, float(t), y_end, reference_end, self.sigma(y_end, reference_end),
-                                self.params, self.state)
+        self._finish(self.n_samples, float(t), y_end, reference_end, self._coefficients, self.params, self.state,
+                     self._sigma)
         self.spec.after_period(self.state, context=self.context, periodic=self.periodic)
         self._continuing = True
 

@@ -219,7 +219,7 @@ class RLCGains(ControllerSpec):
         return evaluate
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def learn(row, sigma, a, memory, gains):  # pragma: no cover - compiled
     """``memory[row] += Γ Aᵀ σ``."""
     n, p = a.shape
@@ -230,21 +230,20 @@ def learn(row, sigma, a, memory, gains):  # pragma: no cover - compiled
         memory[row, j] += gains[j] * at_sigma
 
 
-@nb.njit(cache=True)
-def learn_due(sigma, params, state):  # pragma: no cover - compiled
+@nb.njit(cache=True, inline="always")
+def learn_due(sigma, lead, gains, memory, regressors, rows, stamps, saturated, clock):  # pragma: no cover
     """Learn the stored sample whose σ is due now (the one stored ``lead`` steps ago), and consume it."""
-    depth = state.stamps.shape[0]
-    due = state.clock[0] - params.lead
+    due = clock[0] - lead
     if due < 0:
         return
-    slot = due % depth
-    if state.stamps[slot] == due:
-        if not state.saturated[slot]:
-            learn(state.rows[slot], sigma, state.regressors[slot], state.memory, params.gains)
-        state.stamps[slot] = -1
+    slot = due % stamps.shape[0]
+    if stamps[slot] == due:
+        if not saturated[slot]:
+            learn(rows[slot], sigma, regressors[slot], memory, gains)
+        stamps[slot] = -1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def rlc_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # pragma: no cover - compiled
     """One sample of the RLC law: write ``u`` and update the learning memory in place.
 
@@ -281,20 +280,25 @@ def rlc_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # pr
         if not saturated:
             learn(k, sigma, a, memory, gains)
         return
-    learn_due(sigma, params, state)
-    slot = state.clock[0] % state.stamps.shape[0]
-    state.regressors[slot, :, :] = a
-    state.rows[slot] = k
-    state.stamps[slot] = state.clock[0]
-    state.saturated[slot] = saturated
-    state.clock[0] += 1
+    regressors, rows, stamps, flags, clock = state.regressors, state.rows, state.stamps, state.saturated, state.clock
+    learn_due(sigma, lead, gains, memory, regressors, rows, stamps, flags, clock)
+    now = clock[0]
+    slot = now % stamps.shape[0]
+    for i in range(n):
+        for j in range(p):
+            regressors[slot, i, j] = a[i, j]
+    rows[slot] = k
+    stamps[slot] = now
+    flags[slot] = saturated
+    clock[0] = now + 1
 
 
 @nb.njit(cache=True)
 def rlc_finish(n_samples, t, y, reference, sigma, params, state):  # pragma: no cover - compiled
     """Close a period: the shifted law learns the row whose σ is due at ``t = T_f``."""
     if params.lead > 0:
-        learn_due(sigma, params, state)
+        learn_due(sigma, params.lead, params.gains, state.memory, state.regressors, state.rows, state.stamps,
+                  state.saturated, state.clock)
 
 
 RLCGains.kernel_step = staticmethod(rlc_step)

@@ -17,7 +17,7 @@ SWITCHING_FUNCTIONS = ("sgn", "sat", "tanh")
 """Names of the switching functions, in the order of their kernel codes."""
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def switching(value, boundary_layer, code):  # pragma: no cover - compiled
     """Switching function ``code`` (index into SWITCHING_FUNCTIONS) of a scalar σ_j."""
     if code == 0:

@@ -33,6 +33,21 @@ def _iteration_axis(mode: str) -> str:
     return "period" if mode == "repetitive" else "iteration"
 
 
+def channel(attrs: dict, j: int) -> tuple[str, str]:
+    """(name, unit) of output channel ``j`` of a saved case."""
+    return attrs["output_names"][j], attrs["output_units"][j]
+
+
+def input_channel(attrs: dict, j: int) -> tuple[str, str]:
+    """(name, unit) of input channel ``j`` of a saved case."""
+    return attrs["input_names"][j], attrs["input_units"][j]
+
+
+def common_unit(units: list[str]) -> str:
+    """The unit shared by every channel, or ``mixed units``."""
+    return units[0] if len(set(units)) == 1 else "mixed units"
+
+
 def plot_max_error(case: str, data: dict, folder: Path) -> Path:
     """Max |e_j| against iteration for each joint, log scale, with ε (the paper's Figures 1–4)."""
     m, attrs = data["metrics"], data["attrs"]
@@ -40,10 +55,11 @@ def plot_max_error(case: str, data: dict, folder: Path) -> Path:
     n = errors.shape[1]
     figure, axes = plt.subplots(1, n, figsize=(5.2 * n, 3.6), squeeze=False)
     for j, axis in enumerate(axes[0]):
-        axis.semilogy(iterations, errors[:, j], marker="o", markersize=2.5, linewidth=1.2, label=f"joint {j + 1}")
+        name, unit = channel(attrs, j)
+        axis.semilogy(iterations, errors[:, j], marker="o", markersize=2.5, linewidth=1.2, label=name)
         axis.axhline(attrs["epsilon"], color="k", linestyle="--", linewidth=0.9, label="ε")
         axis.set_xlabel(_iteration_axis(attrs["mode"]))
-        axis.set_ylabel(f"max |e{j + 1}| (rad)")
+        axis.set_ylabel(f"max |e| of {name} ({unit})")
         axis.grid(True, which="both", alpha=0.3)
         axis.legend()
     label = PAPER_FIGURES.get(attrs["mode"], "")
@@ -61,13 +77,13 @@ def plot_tracking(case: str, data: dict, folder: Path) -> Path | None:
         t = data["time"][index] - data["time"][index][0]
         error = data["x_desired"][index][:, :n] - data["x"][index][:, :n]
         for j in range(n):
-            axes[0, column].plot(t, error[:, j], label=f"e{j + 1}")
-            axes[1, column].step(t[:-1], data["u"][index][:, j], where="post", label=f"u{j + 1}")
+            axes[0, column].plot(t, error[:, j], label=channel(data["attrs"], j)[0])
+            axes[1, column].step(t[:-1], data["u"][index][:, j], where="post", label=input_channel(data["attrs"], j)[0])
         name = f"{_iteration_axis(data['attrs']['mode'])} {int(data['iteration'][index])}"
         axes[0, column].set_title(f"tracking error, {name}")
         axes[1, column].set_title(f"input torque, {name}")
-        axes[0, column].set_ylabel("q_d − q (rad)")
-        axes[1, column].set_ylabel("u (N·m)")
+        axes[0, column].set_ylabel(f"x_d − x ({common_unit(data['attrs']['output_units'])})")
+        axes[1, column].set_ylabel(f"u ({common_unit(data['attrs']['input_units'])})")
         axes[1, column].set_xlabel("t within the period (s)")
         for axis in axes[:, column]:
             axis.grid(True, alpha=0.3)
@@ -137,7 +153,8 @@ def plot_summary(cases: dict[str, dict], folder: Path) -> Path:
     for epsilon in epsilons:
         axis.axhline(epsilon, color="k", linestyle="--", linewidth=0.9)
     axis.set_xlabel("iteration (period)")
-    axis.set_ylabel("max over joints of max |e_j| (rad)")
+    units = {unit for data in cases.values() for unit in data["attrs"]["output_units"]}
+    axis.set_ylabel(f"max over channels of max |e_j| ({units.pop() if len(units) == 1 else 'mixed units'})")
     axis.grid(True, which="both", alpha=0.3)
     axis.legend(fontsize=8)
     axis.set_title("all cases (dashed: ε)")

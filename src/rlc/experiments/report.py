@@ -50,9 +50,11 @@ def write_report(out_dir: str | Path, case_names: list[str], *, title: str, desc
     """Write ``out_dir/report.md`` from the saved cases (and the figures drawn next to them)."""
     out_dir = Path(out_dir)
     loaded = {case: read_case(out_dir / case / "trials.h5") for case in case_names}
+    units = {data["attrs"]["epsilon_unit"] for data in loaded.values()}
+    inputs = {unit for data in loaded.values() for unit in data["attrs"]["input_units"]}
     lines = [f"# {title}", "", description, "",
-             "Max |e| is the worst joint's maximum tracking error in rad at the iterations named; ε is the "
-             "accuracy of the case's config; max |u| in N·m.", "",
+             f"Max |e| is the worst channel's maximum tracking error in {' / '.join(sorted(units))} at the iterations "
+             f"named; ε is the accuracy of the case's config; max |u| in {' / '.join(sorted(inputs))}.", "",
              "| case | mode | iterations | max \\|e\\| at iteration | first < ε | max \\|u\\| first | max \\|u\\| last "
              "| outcome | run time (s) |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -66,8 +68,9 @@ def write_report(out_dir: str | Path, case_names: list[str], *, title: str, desc
             continue
         worst = m["max_abs_e"].max(axis=1)
         best = int(np.argmin(worst))
-        text = (f"- **{case}** ({data['attrs']['mode']}): {outcome}; smallest error {worst[best]:.2e} rad at "
-                f"iteration {int(m['iteration'][best])}, last {worst[-1]:.2e} rad")
+        unit = data["attrs"]["epsilon_unit"]
+        text = (f"- **{case}** ({data['attrs']['mode']}): {outcome}; smallest error {worst[best]:.2e} {unit} at "
+                f"iteration {int(m['iteration'][best])}, last {worst[-1]:.2e} {unit}")
         if "dE" in m:
             violated = np.flatnonzero(m["dE"] > m["dE_bound"])
             text += (", inequality (19) (eq. 27 for a normal-form system) held in every iteration" if violated.size == 0 else
@@ -75,7 +78,7 @@ def write_report(out_dir: str | Path, case_names: list[str], *, title: str, desc
         lines.append(text + ".")
     lines += ["", "## Figures", "", "![all cases](figures/summary_max_error.png)", ""]
     for case in loaded:
-        for suffix, caption in (("max_error", "max tracking error per joint"), ("tracking", "tracking and torque"),
+        for suffix, caption in (("max_error", "max tracking error per channel"), ("tracking", "tracking and input"),
                                 ("memory", "learned memory against true γ"),
                                 ("evaluation", "evaluation function and (19)")):
             if (out_dir / "figures" / f"{case}_{suffix}.png").exists():

@@ -67,44 +67,54 @@ def _period_loop(x0, t0, timing, n_learned, reference, coefficients, plant_param
     """One period of the ZOH/RK4 loop. Shapes: x0 (m n,), reference (N+1, (m+1) n), logs as :class:`Logs`;
     ``n_learned`` is p, the width of ``A``."""
     nx = x0.shape[0]
-    n = logs.u.shape[1]
     n_samples = timing.n_samples
+    x_log, u_log, sigma_log = logs.x, logs.u, logs.sigma
+    n = u_log.shape[1]
+    sensor_params, sensor_state = sensor.params, sensor.state
+    law_params, law_state = law.params, law.state
+    actuator_params, actuator_state = actuator.params, actuator.state
+    state_limit, input_limit = limits.state, limits.input
+    sample_period = timing.sample_period
+    substeps = timing.substeps
     a = np.zeros((n, n_learned))
     command = np.zeros(n)
     applied = np.zeros(n)
     sigma = np.zeros(n)
     y = np.zeros(nx)
+    row = np.zeros(reference.shape[1])
     x = x0.copy()
     k1 = np.zeros(nx)
     k2 = np.zeros(nx)
     k3 = np.zeros(nx)
     k4 = np.zeros(nx)
     stage = np.zeros(nx)
-    h = timing.sample_period / timing.substeps
+    h = sample_period / substeps
     l_g = 0.0
     rho_bb = 0.0
     for k in range(n_samples + 1):
-        t = t0 + k * timing.sample_period
+        t = t0 + k * sample_period
         for i in range(nx):
-            logs.x[k, i] = x[i]
-        measure(k, t, x, sensor.params, sensor.state, y)  # noqa: F821
-        sigma_into(y, reference[k], coefficients, sigma)
+            x_log[k, i] = x[i]
+        for i in range(row.shape[0]):
+            row[i] = reference[k, i]
+        measure(k, t, x, sensor_params, sensor_state, y)  # noqa: F821 - bound by specialise
+        sigma_into(y, row, coefficients, sigma)
         for i in range(n):
-            logs.sigma[k, i] = sigma[i]
+            sigma_log[k, i] = sigma[i]
         if k == n_samples:
             break
         if NEEDS_REGRESSOR:  # noqa: F821
             regressor(t, y, partition_params, a)  # noqa: F821
         if NEEDS_BOUNDS:  # noqa: F821
-            l_g, rho_bb = bounds(t, y, reference[k], partition_params)  # noqa: F821
-        control(k, t, y, reference[k], sigma, a, l_g, rho_bb, law.params, law.state, command)  # noqa: F821
+            l_g, rho_bb = bounds(t, y, row, partition_params)  # noqa: F821
+        control(k, t, y, row, sigma, a, l_g, rho_bb, law_params, law_state, command)  # noqa: F821
         for i in range(n):
-            if not (abs(command[i]) <= limits.input):
+            if not (abs(command[i]) <= input_limit):
                 return STATUS_INPUT, k
-        actuate(k, t, command, actuator.params, actuator.state, applied)  # noqa: F821
+        actuate(k, t, command, actuator_params, actuator_state, applied)  # noqa: F821
         for i in range(n):
-            logs.u[k, i] = applied[i]
-        for sub in range(timing.substeps):
+            u_log[k, i] = applied[i]
+        for sub in range(substeps):
             ts = t + sub * h
             dynamics(ts, x, applied, plant_params, k1)  # noqa: F821
             for i in range(nx):
@@ -119,11 +129,10 @@ def _period_loop(x0, t0, timing, n_learned, reference, coefficients, plant_param
             for i in range(nx):
                 x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         for i in range(nx):
-            if not (abs(x[i]) <= limits.state):
-                logs.x[k + 1, i] = x[i]
+            if not (abs(x[i]) <= state_limit):
+                x_log[k + 1, i] = x[i]
                 return STATUS_STATE, k + 1
-    finish(n_samples, t0 + n_samples * timing.sample_period, y, reference[n_samples], sigma, law.params,  # noqa: F821
-           law.state)
+    finish(n_samples, t0 + n_samples * sample_period, y, row, sigma, law_params, law_state)  # noqa: F821
     return STATUS_OK, n_samples
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from rlc.actuation import Actuator
 from rlc.control.online import OnlineController
+from rlc.kernels import FixedSignature
 from rlc.plants.base import Plant
 from rlc.sensing import Sensor
 from rlc.sim.loop import STATUS_INPUT, STATUS_OK, STATUS_STATE, Logs, Part
@@ -37,6 +38,7 @@ def reference_period(
     """
     sensor, sensed = sensor_part
     actuator, actuated = actuator_part
+    measure, actuate = FixedSignature(sensor.kernel_measure), FixedSignature(actuator.kernel_actuate)
     n_samples = controller.n_samples
     ts = options.sample_period
     x = np.array(x0, dtype=float)
@@ -45,20 +47,21 @@ def reference_period(
     for k in range(n_samples):
         t = t0 + k * ts
         logs.x[k] = x
-        sensor.kernel_measure(k, t, x, sensed.params, sensed.state, y)
-        logs.sigma[k] = controller.sigma(y, reference[k])
+        measure(k, t, x, sensed.params, sensed.state, y)
         command = controller.step(t, y, reference[k])
+        logs.sigma[k] = controller.last_sigma
         if not np.all(np.abs(command) <= options.input_limit):
             return STATUS_INPUT, k
-        actuator.kernel_actuate(k, t, command, actuated.params, actuated.state, applied)
+        actuate(k, t, command, actuated.params, actuated.state, applied)
         logs.u[k] = applied
-        x = plant.advance(t, x, applied.copy(), sample_period=ts, substeps=options.substeps, iteration=iteration)
+        x = np.ascontiguousarray(plant.advance(t, x, applied.copy(), sample_period=ts, substeps=options.substeps,
+                                               iteration=iteration), dtype=np.float64)
         if not np.all(np.abs(x) <= options.state_limit):
             logs.x[k + 1] = x
             return STATUS_STATE, k + 1
     t_end = t0 + n_samples * ts
     logs.x[n_samples] = x
-    sensor.kernel_measure(n_samples, t_end, x, sensed.params, sensed.state, y)
-    logs.sigma[n_samples] = controller.sigma(y, reference[n_samples])
+    measure(n_samples, t_end, x, sensed.params, sensed.state, y)
     controller.close_period(y, reference[n_samples], t=t_end)
+    logs.sigma[n_samples] = controller.last_sigma
     return STATUS_OK, n_samples
