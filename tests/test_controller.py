@@ -7,7 +7,6 @@ import pytest
 
 from rlc import OnlineController, RLCGains, TwoLinkPartition
 from rlc.control.base import LawContext
-from rlc.control.rlc import rlc_finish, rlc_step
 from rlc.errors import InvalidParameterError, NonFiniteError, ShapeError
 
 X = np.zeros(4)
@@ -19,6 +18,9 @@ def law(gains, memory):
     """The law's typed parameters and state around ``memory`` (N rows, no known limit, no delay)."""
     context = LawContext(1e-3, memory.shape[0], np.full(2, np.inf))
     return gains.kernel_params(context, PARTITION), gains.init_state(memory, PARTITION, context)
+
+
+rlc_step, rlc_finish = RLCGains().kernels(PARTITION)  # the compiled kernels of the 2×15 partition
 
 
 def _switch(sigma, name, delta):

@@ -80,3 +80,27 @@ def test_substeps_converge(paper_plant, paper_partition, paper_trajectory):
     ]
     assert np.abs(runs[0] - runs[2]).max() < 1e-3
     assert np.abs(runs[1] - runs[2]).max() <= np.abs(runs[0] - runs[2]).max()
+
+
+def test_compiled_loop_equals_a_hand_written_loop_of_the_same_law(paper_plant, paper_partition, paper_trajectory):
+    """The generic loop (plant, partition, sensor, law, actuator as separate kernels) against the paper's case written
+    out in one function (benchmarks/handwritten.py): the same three trials."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from handwritten import handwritten_period
+
+    run = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="reset", iterations=3)
+    model = paper_plant.parameters
+    friction = np.array([model.f_c, model.friction_bound, model.theta_s, model.delta_s, model.f_v])
+    memory = np.zeros((1000, 15))
+    for trial in run.trials:
+        np.testing.assert_allclose(memory, trial.memory, rtol=1e-10, atol=1e-10)
+        logs = (np.zeros((1001, 4)), np.zeros((1000, 2)), np.zeros((1001, 2)))
+        handwritten_period(trial.x_desired[0].copy(), trial.reference, memory, model.lumped(), friction, 2.0, 1.2,
+                           paper_partition.l_g, 10.0, 10.0, 0.1, 1e-3, 2, *logs)
+        np.testing.assert_allclose(logs[0], trial.x, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(logs[1], trial.u, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(logs[2], trial.sigma, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(memory, run.memory, rtol=1e-10, atol=1e-10)

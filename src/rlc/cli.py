@@ -13,6 +13,7 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from rlc import __version__
@@ -29,7 +30,7 @@ EXIT_DIVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 
 
 def _fail(message: str) -> typer.Exit:
-    console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
     return typer.Exit(EXIT_BAD_INPUT)
 
 
@@ -50,7 +51,7 @@ def _run_with_progress(work, quiet: bool, units: dict[str, str]):
             if case not in tasks:
                 tasks[case] = bar.add_task(case, total=total, error="—")
                 if quiet or not console.is_terminal:
-                    console.print(f"running case {case}: {total} iteration(s)", highlight=False)
+                    console.print(f"running case {case}: {total} iteration(s)", highlight=False, markup=False)
             if done:
                 bar.update(tasks[case], completed=done, error=f"{error:.2e} {units.get(case, '')}".rstrip())
 
@@ -100,8 +101,8 @@ def run(
         lambda progress: run_experiment(experiment, folder, resume_dir=resume, progress=progress, setups=setups),
         quiet, _units(setups))
     for message in outcome.messages:
-        console.print(message, highlight=False, soft_wrap=True)
-    console.print(f"results in {folder}/ (report: {folder / 'report.md'})", highlight=False)
+        console.print(message, highlight=False, soft_wrap=True, markup=False)
+    console.print(f"results in {folder}/ (report: {folder / 'report.md'})", highlight=False, markup=False)
     if outcome.interrupted:
         console.print("interrupted: the iterations completed before Ctrl-C are saved", highlight=False)
         raise typer.Exit(EXIT_INTERRUPTED)

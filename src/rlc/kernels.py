@@ -60,7 +60,7 @@ def source_fingerprint(functions: Iterable[Callable[..., object]]) -> str:
 
 
 def specialise(template: Callable[..., object], label: str, bindings: dict[str, Callable[..., object]], *,
-               constants: dict[str, bool | int | float] | None = None):
+               constants: dict[str, bool | int | float] | None = None, inline: bool = False):
     """A copy of ``template`` with ``bindings`` (and ``constants``) as globals, compiled with ``cache=True`` if every
     binding is.
 
@@ -74,6 +74,8 @@ def specialise(template: Callable[..., object], label: str, bindings: dict[str, 
         Global name → function.
     constants : dict of str to scalar, optional
         Global name → compile-time constant (Numba freezes globals); their values are part of the cache key.
+    inline : bool
+        Compile with ``inline="always"``, so that compiled callers inline it (a kernel called every sample).
 
     Returns
     -------
@@ -91,10 +93,26 @@ def specialise(template: Callable[..., object], label: str, bindings: dict[str, 
     namespace.update(constants)
     function = types.FunctionType(code, namespace, name)
     if all(is_compiled(binding) for binding in bindings.values()):
-        function = nb.njit(cache=True)(function)
+        function = nb.njit(cache=True, inline="always")(function) if inline else nb.njit(cache=True)(function)
     digest = hashlib.sha256(fingerprint.encode())
     _DIGESTS[id(function)] = digest.hexdigest()
     return function
+
+
+_SHAPED: dict[tuple, Callable[..., object]] = {}
+
+
+def shaped(template: Callable[..., object], label: str, **constants: int) -> Callable[..., object]:
+    """``template`` compiled (inlinable) with shape constants such as ``N_CHANNELS`` as globals, once per shape.
+
+    Kernels called every sample loop over the channels and states; with the sizes as compile-time constants those
+    loops unroll, which makes a generic kernel as fast as one written for its shape.
+    """
+    key = (template, label, tuple(sorted(constants.items())))
+    if key not in _SHAPED:
+        suffix = "x".join(str(value) for _, value in sorted(constants.items()))
+        _SHAPED[key] = specialise(template, f"{label}_{suffix}", {}, constants=dict(constants), inline=True)
+    return _SHAPED[key]
 
 
 class FixedSignature:

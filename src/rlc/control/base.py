@@ -8,11 +8,13 @@ A law (:class:`ControllerSpec`) provides
   what it is told about the loop (:class:`LawContext`: sampling, known torque limit, known delay);
 * ``init_state(memory, partition, context)`` — its typed state (a NamedTuple of arrays, first field ``memory``):
   the learning memory and whatever the law must remember between samples;
-* two compiled kernels, inlined by the simulation loop and called one sample at a time by
+* two kernel templates, compiled per shape family (:meth:`ControllerSpec.kernels`: the channels n and the
+  learned entries p are compile-time constants ``N_CHANNELS``, ``N_LEARNED`` of the template, so small loops
+  unroll), inlined by the simulation loop and called one sample at a time by
   :class:`rlc.control.online.OnlineController`::
 
-      kernel_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u)
-      kernel_finish(n_samples, t, y, reference, sigma, params, state)
+      step_template(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u)
+      finish_template(n_samples, t, y, reference, sigma, params, state)
 
   ``k`` is the sample within the period, ``y`` the measured state (m n,), ``reference`` the desired
   ``[x̄_d, x_d^{(m)}]`` at the sample ((m+1) n,), ``sigma`` σ of eq. (5)/(23) from ``y`` (n,), ``a`` the partition's
@@ -34,20 +36,26 @@ from typing import ClassVar, NamedTuple
 import numba as nb
 import numpy as np
 
+from rlc.kernels import shaped
 from rlc.partitions.base import Partition
 from rlc.truth import Truth
 
 
-@nb.njit(cache=True)
-def sigma_into(x, reference, coefficients, out):  # pragma: no cover - compiled
-    """σ = Σ_j c_j (x_{j,d} − x_j) (eq. 23) into ``out`` (n,), from the first m blocks of ``reference``."""
-    n = out.shape[0]
-    order = coefficients.shape[0]
+@nb.njit(cache=True, inline="always")
+def sigma_of(x, reference, coefficients, out, n, order):  # pragma: no cover - compiled
+    """σ = Σ_j c_j (x_{j,d} − x_j) (eq. 23) into ``out`` (n,) for a system of ``order`` m; inlined, so a caller's
+    constant n and m unroll it."""
     for i in range(n):
         s = 0.0
         for j in range(order):
             s += coefficients[j] * (reference[j * n + i] - x[j * n + i])
         out[i] = s
+
+
+@nb.njit(cache=True)
+def sigma_into(x, reference, coefficients, out):  # pragma: no cover - compiled
+    """σ = Σ_j c_j (x_{j,d} − x_j) (eq. 23) into ``out`` (n,), from the first m blocks of ``reference``."""
+    sigma_of(x, reference, coefficients, out, out.shape[0], coefficients.shape[0])
 
 
 @nb.njit(cache=True, inline="always")
@@ -88,13 +96,16 @@ class LawContext:
     known_limit : ndarray, shape (n,)
         The actuator limit the law knows (``inf`` where it knows none), in the input's unit.
     known_delay : int
-        Samples of command delay the law knows (its learning lead is 1 + this).
+        Samples of delay (command plus measurement) the law knows (its learning lead is 1 + this).
+    analysis : rlc.control.gains.GainAnalysis, optional
+        The sampled-data gain analysis of the task, for laws whose gains come from it.
     """
 
     sample_period: float
     n_samples: int
     known_limit: np.ndarray
     known_delay: int = 0
+    analysis: object | None = None
 
 
 Evaluator = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], dict[str, float]]
@@ -111,8 +122,12 @@ class ControllerSpec(abc.ABC):
     """
 
     name: ClassVar[str]
-    kernel_step: ClassVar[Callable[..., None]]
-    kernel_finish: ClassVar[Callable[..., None]]
+    step_template: ClassVar[Callable[..., None]]
+    finish_template: ClassVar[Callable[..., None]]
+
+    def kernels(self, partition: Partition) -> tuple[Callable[..., None], Callable[..., None]]:
+        """The compiled (step, finish) kernels for the partition's shape (built once per family and shape)."""
+        return law_kernels(type(self), partition.n_channels, partition.n_learned)
 
     def needs(self) -> Needs:
         """The partition outputs this law uses (all of them unless a law says otherwise)."""
@@ -149,3 +164,10 @@ class ControllerSpec(abc.ABC):
         """This law's evaluation per iteration, or None if it has none."""
         return None
 
+
+
+
+def law_kernels(law: type, n_channels: int, n_learned: int) -> tuple[Callable[..., None], Callable[..., None]]:
+    """A law's (step, finish) kernels compiled with ``N_CHANNELS`` and ``N_LEARNED`` as constants (cached)."""
+    return (shaped(law.step_template, law.name, N_CHANNELS=n_channels, N_LEARNED=n_learned),
+            shaped(law.finish_template, law.name, N_CHANNELS=n_channels, N_LEARNED=n_learned))

@@ -2,7 +2,7 @@
 
 * :class:`ILCGains` — classical iterative learning control: PD feedback ``u = u_ff + K_p e + K_d ė`` plus a
   learned feed-forward ``u_ff,i+1[k] = Q(u_ff,i[k] + L_p e_i[k+1] + L_d ė_i[k+1])`` (Arimoto P-type with
-  ``L_d = 0``, PD-type with both), with an optional zero-phase Butterworth Q-filter applied between iterations.
+  ``L_d = 0``, PD-type with both), with an optional zero-phase Q-filter applied between iterations.
 * :class:`TwoLinkComputedTorque` — ``u = M̂(q)(q̈_d + K_d ė + K_p e) + Ĉ(q, q̇) q̇ + Ĝ(q) + F̂(q̇)`` with a
   nominal model (its parameters may be off).
 * :class:`TwoLinkAdaptive` — Slotine–Li adaptive control: ``q̇_r = q̇_d + c1 e``, ``s = q̇ − q̇_r = −σ``,
@@ -23,6 +23,7 @@ import numba as nb
 import numpy as np
 
 from rlc.control.base import ControllerSpec, LawContext, Needs, saturates
+from rlc.control.qfilter import zero_phase_lowpass
 from rlc.errors import InvalidParameterError
 from rlc.models.two_link import FRICTION_MODELS, TwoLinkParameters, regressor_entries
 from rlc.partitions.base import Partition
@@ -110,50 +111,42 @@ class ILCGains(ControllerSpec):
         state.previous_row[0] = -1
 
     def after_period(self, state: ILCState, *, context: LawContext, periodic: bool) -> None:
-        """Zero-phase Q-filter of the feed-forward along time (if configured)."""
-        if self.q_filter_hz is None:
-            return
-        from scipy.signal import butter, filtfilt
-
-        nyquist = 0.5 / context.sample_period
-        if self.q_filter_hz >= nyquist:
-            raise InvalidParameterError(f"q_filter_hz ({self.q_filter_hz}) must be below Nyquist ({nyquist:g} Hz)")
-        b, a = butter(2, self.q_filter_hz / nyquist)
-        state.memory[:] = filtfilt(b, a, state.memory, axis=0)
+        """Zero-phase Q-filter of the feed-forward along time (if configured; :mod:`rlc.control.qfilter`)."""
+        if self.q_filter_hz is not None:
+            state.memory[:] = zero_phase_lowpass(state.memory, cutoff_hz=self.q_filter_hz,
+                                                 sample_period=context.sample_period, periodic=periodic)
 
 
-@nb.njit(cache=True)
-def ilc_learn(row, y, reference, memory, params):  # pragma: no cover - compiled
-    """``u_ff[row] += L_p e + L_d ė`` with the errors of the measurement ``y``."""
-    n = memory.shape[1]
+@nb.njit(cache=True, inline="always")
+def ilc_learn(row, y, reference, memory, params, n):  # pragma: no cover - compiled
+    """``u_ff[row] += L_p e + L_d ė`` with the errors of the measurement ``y`` (n channels)."""
     for i in range(n):
         memory[row, i] += params.learn_p * (reference[i] - y[i]) + params.learn_d * (reference[n + i] - y[n + i])
 
 
-@nb.njit(cache=True)
 def ilc_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # pragma: no cover - compiled
-    """PD feedback plus learned feed-forward; learns the previous row from the errors at sample k."""
-    n = u.shape[0]
+    """PD feedback plus learned feed-forward; learns the previous row from the errors at sample k (a template:
+    ``N_CHANNELS`` is a constant of the specialisation)."""
+    n = N_CHANNELS  # noqa: F821
     for i in range(n):
         u[i] = state.memory[k, i] + params.kp * (reference[i] - y[i]) + params.kd * (reference[n + i] - y[n + i])
     previous = state.previous_row[0]
     if previous >= 0 and not state.previous_saturated[0]:
-        ilc_learn(previous, y, reference, state.memory, params)
+        ilc_learn(previous, y, reference, state.memory, params, n)
     state.previous_row[0] = k
     state.previous_saturated[0] = saturates(u, params.known_limit)
 
 
-@nb.njit(cache=True)
 def ilc_finish(n_samples, t, y, reference, sigma, params, state):  # pragma: no cover - compiled
     """Learn the last row from the errors at ``t = T_f``."""
     previous = state.previous_row[0]
     if previous >= 0 and not state.previous_saturated[0]:
-        ilc_learn(previous, y, reference, state.memory, params)
+        ilc_learn(previous, y, reference, state.memory, params, N_CHANNELS)  # noqa: F821
     state.previous_row[0] = -1
 
 
-ILCGains.kernel_step = staticmethod(ilc_step)
-ILCGains.kernel_finish = staticmethod(ilc_finish)
+ILCGains.step_template = staticmethod(ilc_step)
+ILCGains.finish_template = staticmethod(ilc_finish)
 
 
 class ComputedTorqueParams(NamedTuple):
@@ -200,7 +193,6 @@ class TwoLinkComputedTorque(ControllerSpec):
         return MemoryOnly(memory)
 
 
-@nb.njit(cache=True)
 def computed_torque_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # pragma: no cover
     """``u = M̂ (q̈_d + K_d ė + K_p e) + Ĉ q̇ + Ĝ + F̂ = Y(q, q̇, q̇, acc) θ̂``."""
     acc0 = reference[4] + params.kd * (reference[2] - y[2]) + params.kp * (reference[0] - y[0])
@@ -213,13 +205,12 @@ def computed_torque_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, stat
         u[i] = s
 
 
-@nb.njit(cache=True)
 def no_finish(n_samples, t, y, reference, sigma, params, state):  # pragma: no cover - compiled
     """Nothing to close at the end of a period."""
 
 
-TwoLinkComputedTorque.kernel_step = staticmethod(computed_torque_step)
-TwoLinkComputedTorque.kernel_finish = staticmethod(no_finish)
+TwoLinkComputedTorque.step_template = staticmethod(computed_torque_step)
+TwoLinkComputedTorque.finish_template = staticmethod(no_finish)
 
 
 class AdaptiveParams(NamedTuple):
@@ -290,7 +281,6 @@ class TwoLinkAdaptive(ControllerSpec):
         return MemoryOnly(memory)
 
 
-@nb.njit(cache=True)
 def adaptive_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # pragma: no cover - compiled
     """``u = Y θ̂ + K_D σ``; ``θ̂ += T_s Γ Yᵀ σ`` (skipped on a known saturation)."""
     c1 = params.c1
@@ -312,5 +302,5 @@ def adaptive_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u): 
         theta[j] += step * (entries[j] * sigma[0] + entries[8 + j] * sigma[1])
 
 
-TwoLinkAdaptive.kernel_step = staticmethod(adaptive_step)
-TwoLinkAdaptive.kernel_finish = staticmethod(no_finish)
+TwoLinkAdaptive.step_template = staticmethod(adaptive_step)
+TwoLinkAdaptive.finish_template = staticmethod(no_finish)

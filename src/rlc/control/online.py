@@ -17,7 +17,7 @@ import numba as nb
 import numpy as np
 
 from rlc.atomic import atomic_path
-from rlc.control.base import ControllerSpec, LawContext, sigma_into
+from rlc.control.base import ControllerSpec, LawContext, sigma_into, sigma_of
 from rlc.errors import InvalidParameterError, ShapeError
 from rlc.kernels import FixedSignature, is_compiled, specialise
 from rlc.partitions.base import Partition
@@ -27,7 +27,7 @@ from rlc.validation import finite_array
 
 def _online_step(k, t, y, reference, coefficients, partition_params, a, params, state, sigma, u):  # pragma: no cover
     """σ, ``A`` (if compiled and needed), the bounds (if needed) and the law's command for one sample."""
-    sigma_into(y, reference, coefficients, sigma)
+    sigma_of(y, reference, coefficients, sigma, N_CHANNELS, ORDER)  # noqa: F821
     if COMPILED_REGRESSOR:  # noqa: F821 - bound by specialise
         regressor(t, y, partition_params, a)  # noqa: F821
     l_g = 0.0
@@ -39,7 +39,7 @@ def _online_step(k, t, y, reference, coefficients, partition_params, a, params, 
 
 def _online_finish(n_samples, t, y, reference, coefficients, params, state, sigma):  # pragma: no cover - compiled
     """σ at ``t = T_f`` and the law's finish kernel."""
-    sigma_into(y, reference, coefficients, sigma)
+    sigma_of(y, reference, coefficients, sigma, N_CHANNELS, ORDER)  # noqa: F821
     finish(n_samples, t, y, reference, sigma, params, state)  # noqa: F821
 
 
@@ -62,14 +62,18 @@ def online_kernels(partition: Partition, spec: ControllerSpec) -> tuple[Callable
     """
     needs = spec.needs()
     compiled_regressor = needs.regressor and is_compiled(partition.kernel_regressor)
-    key = (partition.name, spec.name, compiled_regressor, needs.bounds)
+    shape = f"{partition.order}x{partition.n_channels}x{partition.n_learned}"
+    key = (partition.name, spec.name, compiled_regressor, needs.bounds, shape)
     if key not in _ONLINE:
-        label = f"{partition.name}__{spec.name}__{'A' if compiled_regressor else ''}{'B' if needs.bounds else ''}"
+        flags = f"{'A' if compiled_regressor else ''}{'B' if needs.bounds else ''}"
+        label = f"{partition.name}__{spec.name}__{flags}__{shape}"
+        step, finish = spec.kernels(partition)
         bindings = {"regressor": partition.kernel_regressor if compiled_regressor else _no_regressor,
-                    "bounds": partition.kernel_bounds, "control": spec.kernel_step}
-        constants = {"COMPILED_REGRESSOR": compiled_regressor, "NEEDS_BOUNDS": needs.bounds}
+                    "bounds": partition.kernel_bounds, "control": step}
+        shapes = {"N_CHANNELS": partition.n_channels, "ORDER": partition.order}
+        constants = {"COMPILED_REGRESSOR": compiled_regressor, "NEEDS_BOUNDS": needs.bounds, **shapes}
         _ONLINE[key] = (specialise(_online_step, label, bindings, constants=constants),
-                        specialise(_online_finish, f"{spec.name}", {"finish": spec.kernel_finish}))
+                        specialise(_online_finish, f"{spec.name}__{shape}", {"finish": finish}, constants=shapes))
     return _ONLINE[key]
 
 
@@ -95,8 +99,10 @@ class OnlineController:
     known_delay : int
         Samples of command delay the law knows of (the shifted law's lead is 1 + this).
     trajectory : Trajectory, optional
-        The task; its reference is sampled once, so :meth:`step` needs only ``(t, y)``. Without it, pass the
-        reference to :meth:`step` and :meth:`end_period`.
+        The task; its reference is sampled once, so :meth:`step` needs only ``(t, y)``. Without it (or
+        ``reference``), pass the reference to :meth:`step` and :meth:`end_period`.
+    reference : ndarray, shape (N + 1, (m + 1) n), optional
+        The task's reference samples, instead of ``trajectory``.
     periodic : bool
         Whether the memory is periodic (repetitive mode): a law's between-period filter then wraps around.
 
@@ -126,6 +132,7 @@ class OnlineController:
         limit_known: bool = False,
         known_delay: int = 0,
         trajectory: Trajectory | None = None,
+        reference: np.ndarray | None = None,
         periodic: bool = False,
     ) -> None:
         if n_samples < 1:
@@ -149,7 +156,19 @@ class OnlineController:
             raise ShapeError(f"torque_limit must be {n} positive values (inf for none), got {torque_limit!r}")
         self.limit_known = bool(limit_known)
         known_limit = self.torque_limit if self.limit_known else np.full(n, np.inf)
-        self.context = LawContext(self.sample_period, self.n_samples, known_limit, int(known_delay))
+        self.reference = None
+        if trajectory is not None:
+            times = np.arange(self.n_samples + 1) * self.sample_period
+            self.reference = reference_samples(trajectory, times, partition.order)
+        elif reference is not None:
+            self.reference = finite_array("reference", reference,
+                                          shape=(self.n_samples + 1, (partition.order + 1) * n))
+        analysis = None
+        if getattr(spec, "needs_analysis", False) and self.reference is not None:
+            from rlc.control.gains import analyse
+
+            analysis = analyse(partition, self.reference, sample_period=self.sample_period)
+        self.context = LawContext(self.sample_period, self.n_samples, known_limit, int(known_delay), analysis)
         self.params = spec.kernel_params(self.context, partition)
         self.state = spec.init_state(initial, partition, self.context)
         self.needs = spec.needs()
@@ -165,10 +184,6 @@ class OnlineController:
         self._a = np.zeros((n, partition.n_learned))
         self._next_sample = 0
         self._continuing = False
-        self.reference = None
-        if trajectory is not None:
-            times = np.arange(self.n_samples + 1) * self.sample_period
-            self.reference = reference_samples(trajectory, times, partition.order)
 
     @property
     def memory(self) -> np.ndarray:

@@ -26,7 +26,7 @@ from rlc.errors import RLCError
 from rlc.experiments.schema import CaseConfig, ConfigError
 from rlc.partitions.base import Partition
 from rlc.plants.base import Plant
-from rlc.sensing import PerfectSensor, Sensor
+from rlc.sensing import EncoderSensor, PerfectSensor, Sensor
 from rlc.sim.keep import KeepEvery, KeepPolicy
 from rlc.sim.modes import MODES, Mode
 from rlc.sim.runner import SimulationOptions
@@ -63,9 +63,9 @@ def _at(path: str) -> Iterator[None]:
     try:
         yield
     except ConfigError as error:
-        if error.path:
+        if error.path.startswith("cases.") or error.path.startswith("--"):
             raise
-        raise ConfigError(path, error.reason) from None
+        raise ConfigError(f"{path}.{error.path}" if error.path else path, error.reason) from None
     except (RLCError, ValueError) as error:
         raise ConfigError(path, str(error)) from None
 
@@ -92,10 +92,15 @@ def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
     with _at(f"{prefix}.run"):
         r = case.run
         options = SimulationOptions(r.sample_period_s, r.substeps, r.state_limit, r.input_limit)
-    with _at(f"{prefix}.actuator.torque_limit"):
-        a = case.actuator
-        per_channel("torque_limit", a.torque_limit, plant.n_channels)
-        actuator = Actuator(None if a.torque_limit is None else tuple(np.atleast_1d(a.torque_limit)), a.limit_known)
+    a = case.actuator
+    for name in ("torque_limit", "rate_limit"):
+        with _at(f"{prefix}.actuator.{name}"):
+            per_channel(name, getattr(a, name), plant.n_channels)
+    with _at(f"{prefix}.actuator"):
+        actuator = Actuator(_tuple(a.torque_limit), a.limit_known, a.delay_samples, a.delay_known,
+                            _tuple(a.rate_limit), a.lag_s)
+    with _at(f"{prefix}.sensor"):
+        sensor = _sensor(case, plant.n_channels, seed)
     with _at(f"{prefix}.run.sample_period_s"):
         n_samples = options.samples_per_period(trajectory.duration)
     with _at(f"{prefix}.run.mode"):
@@ -107,8 +112,25 @@ def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
 
         with _at(f"{prefix}.plant.system"):
             require_assumptions(load_system(case.plant.system), mode=case.run.mode, period=trajectory.duration)
-    return CaseSetup(plant, partition, trajectory, controller, mode, options, PerfectSensor(), actuator, truth,
+    return CaseSetup(plant, partition, trajectory, controller, mode, options, sensor, actuator, truth,
                      KeepEvery(case.run.keep_every), n_samples)
+
+
+def _tuple(value: float | list[float] | None) -> tuple[float, ...] | None:
+    return None if value is None else tuple(np.atleast_1d(value).astype(float))
+
+
+def _sensor(case: CaseConfig, n_channels: int, seed: int) -> Sensor:
+    """The case's sensor: exact unless a ``[sensor]`` key is set; per-channel keys checked against n."""
+    s = case.sensor
+    if s.is_perfect():
+        return PerfectSensor()
+    for name in ("resolution", "position_noise", "velocity_noise"):
+        value = np.atleast_1d(getattr(s, name))
+        if value.size not in (1, n_channels):
+            raise ConfigError(name, f"needs 1 or {n_channels} entries (one per channel), got {value.size}")
+    return EncoderSensor(_tuple(s.resolution), _tuple(s.position_noise), _tuple(s.velocity_noise), s.velocity,
+                         s.velocity_cutoff_hz, s.delay_samples, s.delay_known, seed)
 
 
 def build_trajectory(case: CaseConfig) -> Trajectory:
@@ -201,7 +223,8 @@ def build_controller(case: CaseConfig, parameters, partition: Partition) -> Cont
     """The control law of a case from its ``[controller]`` section and the nominal plant parameters."""
     c = case.controller
     if c.kind == "rlc":
-        return RLCGains(c.beta_ff, c.beta_fb, c.switching, c.boundary_layer, c.learning_law, c.robust_part)
+        return RLCGains(c.beta_ff, c.beta_fb, c.switching, c.boundary_layer, c.learning_law, c.robust_part,
+                        c.gain_scaling, c.q_filter_hz, c.forgetting)
     if c.kind == "ilc":
         return ILCGains(c.kp, c.kd, c.learn_p, c.learn_d, c.q_filter_hz)
     if parameters is None:

@@ -34,7 +34,7 @@ from rlc.control.rlc import RLCGains
 from rlc.models.two_link import TwoLinkParameters
 
 CASE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-SECTIONS = ("plant", "partition", "trajectory", "controller", "run", "disturbance", "actuator")
+SECTIONS = ("plant", "partition", "trajectory", "controller", "run", "disturbance", "sensor", "actuator")
 ROBOT_PLANTS = ("two_link", "serial")
 """Plant kinds whose output is joint angles: ``run.epsilon_rad`` is accepted for them."""
 
@@ -322,6 +322,13 @@ class RLCConfig(_Kinded):
                                                               "or 'none'")
     robust_part: Literal["eq17", "linear"] = key(default_of(RLCGains, "robust_part"),
                                                  "'eq17' in full, or 'linear' (β_fb σ alone: learning alone)")
+    gain_scaling: Literal["none", "auto"] = key(default_of(RLCGains, "gain_scaling"),
+                                                "'none': Γ = β_ff I (the paper); 'auto': a diagonal Γ from the "
+                                                "regressor along the task and the sampled-data limit")
+    q_filter_hz: float | None = key(default_of(RLCGains, "q_filter_hz"), "zero-phase Q-filter of the memory after "
+                                    "each period (none if unset)", "Hz", gt=0.0, le=1e6, **Finite)
+    forgetting: float = key(default_of(RLCGains, "forgetting"), "fraction of the memory forgotten each period",
+                            ge=0.0, lt=1.0, **Finite)
 
 
 class ILCConfig(_Kinded):
@@ -412,14 +419,49 @@ class DisturbanceConfig(_Section):
         return value
 
 
+class SensorConfig(_Section):
+    """The measurement chain (the exact state if every key keeps its default)."""
+
+    resolution: float | list[float] = key(0.0, "encoder quantum of the position per channel (0: none), in the "
+                                               "output's unit (2π/2^19 rad: 19 bits)")
+    position_noise: float | list[float] = key(0.0, "standard deviation of Gaussian noise on the position, per "
+                                                   "channel")
+    velocity_noise: float | list[float] = key(0.0, "standard deviation of noise on a measured velocity, per "
+                                                   "channel")
+    velocity: Literal["measured", "difference"] = key("measured", "'measured', or estimated from the quantized "
+                                                                  "position: backward difference and low-pass")
+    velocity_cutoff_hz: float = key(100.0, "cut-off of the velocity estimate's first-order low-pass", "Hz",
+                                    gt=0.0, le=1e6, **Finite)
+    delay_samples: int = key(0, "measurement delay d_y", "samples", ge=0, le=1000)
+    delay_known: bool = key(True, "whether the law knows the delay (its learning lead grows by it)")
+
+    @field_validator("resolution", "position_noise", "velocity_noise")
+    @classmethod
+    def _non_negative(cls, value: float | list[float]) -> float | list[float]:
+        values = value if isinstance(value, list) else [value]
+        if not values or not all(math.isfinite(v) and 0.0 <= v <= 1e6 for v in values):
+            raise ValueError(f"entries must be finite, >= 0 and <= 1e6, got {value}")
+        return value
+
+    def is_perfect(self) -> bool:
+        """True when every key has its default: the exact state is measured."""
+        return self == SensorConfig()
+
+
 class ActuatorConfig(_Section):
     """The actuator between controller and plant, and what the controller knows of it."""
 
     torque_limit: float | list[float] | None = key(None, "saturation per channel (one value or n), in the input's "
                                                          "unit; none if unset")
     limit_known: bool = key(False, "whether the law knows the limit (learning laws skip saturated samples)")
+    delay_samples: int = key(0, "command delay d_u", "samples", ge=0, le=1000)
+    delay_known: bool = key(True, "whether the law knows the delay (the shifted law's lead becomes 1 + d_u)")
+    rate_limit: float | list[float] | None = key(None, "largest rate of change of the input per channel, in the "
+                                                       "input's unit per second; none if unset")
+    lag_s: float = key(0.0, "time constant of a first-order lag of the applied input (0: none)", "s", ge=0.0,
+                       le=1e3, **Finite)
 
-    @field_validator("torque_limit")
+    @field_validator("torque_limit", "rate_limit")
     @classmethod
     def _positive(cls, value: float | list[float] | None) -> float | list[float] | None:
         values = value if isinstance(value, list) else [value]
@@ -437,7 +479,8 @@ class CaseConfig(_Section):
     controller: ControllerConfig = key(RLCConfig(), "the control law")
     run: RunConfig = key(RunConfig(), "mode, length and sampling")
     disturbance: DisturbanceConfig = key(DisturbanceConfig(), "non-repeatable effects")
-    actuator: ActuatorConfig = key(ActuatorConfig(), "saturation and what the law knows of it")
+    sensor: SensorConfig = key(SensorConfig(), "the measurement chain")
+    actuator: ActuatorConfig = key(ActuatorConfig(), "delay, rate limit, saturation, lag and what the law knows")
 
     @model_validator(mode="before")
     @classmethod
@@ -537,7 +580,7 @@ def _model_at(path: tuple[Any, ...]) -> type[BaseModel] | None:
         "trajectory.sine_cubed": SineCubedConfig, "trajectory.fourier": FourierConfig,
         "controller.rlc": RLCConfig, "controller.ilc": ILCConfig, "controller.computed_torque": ComputedTorqueConfig,
         "controller.adaptive": AdaptiveConfig, "run": RunConfig, "disturbance": DisturbanceConfig,
-        "actuator": ActuatorConfig, "plant.two_link.parameters": TwoLinkParametersConfig, "": CaseConfig,
+        "actuator": ActuatorConfig, "sensor": SensorConfig, "plant.two_link.parameters": TwoLinkParametersConfig, "": CaseConfig,
     }
     return models.get(".".join(str(p) for p in path))
 

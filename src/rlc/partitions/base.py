@@ -6,7 +6,8 @@ controller is built from a partition alone, so the same controller runs on any p
 
 Compiled kernels (all take the typed parameters ``kernel_params()``, a NamedTuple):
 
-* ``kernel_regressor(t, x, params, A)`` writes ``A(x̄, t)``, shape (n, p), into ``A``;
+* ``kernel_regressor(t, x, params, A)`` writes ``A(x̄, t)``, shape (n, p), into ``A`` (a buffer the caller
+  zeroed once and passes to this regressor only: a structured ``A`` may write just its non-zero entries);
 * ``kernel_bounds(t, x, reference, params) -> (l_g, rho_bb)``.
 
 The loop calls only the kernels the control law declares it needs (:class:`rlc.control.base.Needs`).
@@ -52,6 +53,11 @@ class Partition(abc.ABC):
     @abc.abstractmethod
     def kernel_params(self) -> tuple:
         """Typed parameters of the compiled kernels (a NamedTuple)."""
+
+    def inertia_lower_bound(self) -> float | None:
+        """The designer's lower bound of the eigenvalues of ``M`` (or of ``B⁻¹``), for the sampled-data gain check
+        (:mod:`rlc.control.gains`); None when unknown."""
+        return None
 
     def regressor(self, t: float, x: np.ndarray) -> np.ndarray:
         """``A(x̄, t)``, shape (n_channels, n_learned)."""

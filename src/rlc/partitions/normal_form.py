@@ -141,6 +141,8 @@ class NormalFormPartition(Partition):
         ``λ_l,max ≥ ‖∂B/∂z_l‖``, shape ((m−1) n,).
     name : str
         Family name (a hash of xi and eta is appended).
+    gain_max : float, optional
+        Upper bound of the eigenvalues of B, for the sampled-data gain check.
     """
 
     surface: SlidingSurface
@@ -156,6 +158,7 @@ class NormalFormPartition(Partition):
     lambda_max: tuple[float, ...]
     name: str = "normal_form"
     kernel_regressor: Callable = field(init=False, repr=False)
+    gain_max: float | None = None
     kernel_bounds = staticmethod(normal_form_bounds)
 
     def __post_init__(self) -> None:
@@ -171,6 +174,10 @@ class NormalFormPartition(Partition):
                 raise InvalidParameterError(f"row {i + 1} of B⁻¹ has no known function: B would be singular")
         object.__setattr__(self, "lipschitz", nonnegative_scalar("lipschitz", self.lipschitz))
         object.__setattr__(self, "lambda_min", positive_scalar("lambda_min", self.lambda_min))
+        if self.gain_max is not None:
+            object.__setattr__(self, "gain_max", positive_scalar("gain_max", self.gain_max))
+            if self.gain_max < self.lambda_min:
+                raise InvalidParameterError(f"gain_max ({self.gain_max}) must be >= lambda_min ({self.lambda_min})")
         object.__setattr__(self, "d_min", tuple(finite_array("d_min", self.d_min, shape=(n,))))
         object.__setattr__(self, "d_max", tuple(finite_array("d_max", self.d_max, shape=(n,))))
         if any(lo > hi for lo, hi in zip(self.d_min, self.d_max)):
@@ -182,6 +189,10 @@ class NormalFormPartition(Partition):
         functions = {"user_xi": self.xi, "user_eta": self.eta}
         object.__setattr__(self, "name", f"{self.name}_{source_fingerprint(functions.values())}")
         object.__setattr__(self, "kernel_regressor", specialise(_normal_form_regressor, self.name, functions))
+
+    def inertia_lower_bound(self) -> float | None:
+        """``λ_min(B⁻¹) ≥ 1 / gain_max`` when the designer gave ``gain_max``."""
+        return None if self.gain_max is None else 1.0 / self.gain_max
 
     @property
     def compiled(self) -> bool:

@@ -61,15 +61,19 @@ def joint_range(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
     return np.where(degenerate, -np.pi, low), np.where(degenerate, np.pi, high)
 
 
-def mass_derivative_bounds(model: pin.Model, *, samples: int = 300, seed: int = 0) -> np.ndarray:
-    """``max ‖∂M/∂q_l‖`` over random configurations in the joint range (central differences of CRBA), (nv,)."""
+def inertia_bounds(model: pin.Model, *, samples: int = 300, seed: int = 0) -> tuple[np.ndarray, float]:
+    """``max ‖∂M/∂q_l‖`` per joint (nv,) (central differences of CRBA) and ``min λ_min(M)`` over random
+    configurations in the joint range."""
     data = model.createData()
     rng = np.random.default_rng(seed)
     low, high = joint_range(model)
     step = 1e-6
     worst = np.zeros(model.nv)
+    lightest = np.inf
     for _ in range(samples):
         q = rng.uniform(low, high)
+        mass = pin.crba(model, data, q)
+        lightest = min(lightest, float(np.linalg.eigvalsh(np.triu(mass) + np.triu(mass, 1).T)[0]))
         for l in range(model.nv):
             up, down = q.copy(), q.copy()
             up[l] += step
@@ -79,7 +83,12 @@ def mass_derivative_bounds(model: pin.Model, *, samples: int = 300, seed: int = 
             md = pin.crba(model, data, down)
             md = np.triu(md) + np.triu(md, 1).T
             worst[l] = max(worst[l], np.linalg.norm((mu - md) / (2 * step), 2))
-    return worst
+    return worst, lightest
+
+
+def mass_derivative_bounds(model: pin.Model, *, samples: int = 300, seed: int = 0) -> np.ndarray:
+    """``max ‖∂M/∂q_l‖`` over random configurations in the joint range (central differences of CRBA), (nv,)."""
+    return inertia_bounds(model, samples=samples, seed=seed)[0]
 
 
 class SerialPartitionParams(NamedTuple):
@@ -140,9 +149,11 @@ class SerialArmPartition(Partition):
         if np.any(bounds < 0):
             raise InvalidParameterError(f"disturbance_bounds must be >= 0, got {bounds}")
         self.disturbance_bounds = bounds.copy()
+        safety = positive_scalar("safety", safety)
+        derivative, lightest = inertia_bounds(model, seed=seed)
+        self.inertia_min = lightest / safety
         if lambda_max is None:
-            safety = positive_scalar("safety", safety)
-            self.lambda_max = safety * mass_derivative_bounds(model, seed=seed)
+            self.lambda_max = safety * derivative
         else:
             self.lambda_max = np.broadcast_to(finite_array("lambda_max", lambda_max), (n,)).copy()
         rng = np.random.default_rng(seed)
@@ -165,6 +176,10 @@ class SerialArmPartition(Partition):
         self._rows = np.arange(n)
         self._viscous_columns = self._full.stop + np.arange(n)
         self._coulomb_columns = self._full.stop + n + np.arange(n)
+
+    def inertia_lower_bound(self) -> float | None:
+        """The sampled ``min λ_min(M)`` over the joint range divided by the safety factor, kg·m²."""
+        return self.inertia_min
 
     def kernel_params(self) -> SerialPartitionParams:
         return SerialPartitionParams(self.l_g, np.ascontiguousarray(self.lambda_max, dtype=float))

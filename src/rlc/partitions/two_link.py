@@ -60,11 +60,11 @@ class TwoLinkPartitionParams(NamedTuple):
 
 @nb.njit(cache=True)
 def two_link_regressor(t, x, params, a):  # pragma: no cover - compiled
-    """Compiled ``A(x̄)`` of eqs. (30)–(31); writes into ``a`` of shape (2, 15) or (2, 17)."""
+    """Compiled ``A(x̄)`` of eqs. (30)–(31); writes the non-zero entries of ``a`` of shape (2, 15) or (2, 17) (the
+    block-diagonal zeros are the caller's: it passes a zeroed buffer and nothing else writes it)."""
     c1 = params.c1
     y = regressor_entries(x, x[2], x[3], -c1 * x[2], -c1 * x[3], params.signed)  # Y(q, q̇, q̇, π)
     c2 = math.cos(x[1])
-    a[:, :] = 0.0
     a[0, 0] = 1.0
     a[0, 1] = c2
     for j in range(6):
@@ -88,6 +88,13 @@ def two_link_regressor(t, x, params, a):  # pragma: no cover - compiled
 def two_link_bounds(t, x, reference, params):  # pragma: no cover - compiled
     """Compiled ``(l_g, ρ_BB)``: constant ``l_g`` and ``ρ_BB = λ1 |q̇1| + λ2 |q̇2|``."""
     return params.l_g, params.lambda1 * abs(x[2]) + params.lambda2 * abs(x[3])
+
+
+def inertia_lower_bound(parameters: TwoLinkParameters) -> float:
+    """``min_q λ_min(M(q))`` of the two-link arm (M depends on ``q2`` only; sampled every 0.5°), kg·m²."""
+    _, b2, _, b4, _, _ = parameters.lumped()
+    q2 = np.linspace(-np.pi, np.pi, 721)
+    return float(min(np.linalg.eigvalsh(parameters.mass_matrix(np.array([0.0, angle])))[0] for angle in q2))
 
 
 def mass_derivative_bounds(parameters: TwoLinkParameters) -> tuple[float, float]:
@@ -116,12 +123,15 @@ class TwoLinkPartition(Partition):
         Per-joint bound on the unstructured torque ``|d_j|``, N·m; ``l_g`` is their Euclidean norm (eq. 10).
     friction : {"paper", "stribeck"}
         Which friction structure ``A`` carries (must match the plant's model to make ``g = d``).
+    inertia_min : float, optional
+        Lower bound of ``λ_min(M)``, kg·m² (for the sampled-data gain check); computed by :meth:`from_model`.
     """
 
     surface: SlidingSurface
     lambda_max: tuple[float, float]
     disturbance_bounds: tuple[float, float]
     friction: str = "paper"
+    inertia_min: float | None = None
     name = "two_link"
     n_channels = 2
 
@@ -150,7 +160,7 @@ class TwoLinkPartition(Partition):
         lam = mass_derivative_bounds(parameters) if lambda_max is None else lambda_max
         spread = parameters.friction_bound
         bounds = (spread + extra_disturbance[0], spread + extra_disturbance[1])
-        return cls(SlidingSurface((c1,)), lam, bounds, parameters.friction)
+        return cls(SlidingSurface((c1,)), lam, bounds, parameters.friction, inertia_lower_bound(parameters))
 
     @classmethod
     def paper(cls) -> "TwoLinkPartition":
@@ -165,6 +175,9 @@ class TwoLinkPartition(Partition):
     def l_g(self) -> float:
         """Bound on ``‖g‖`` (eq. 10), N·m."""
         return float(np.hypot(*self.disturbance_bounds))
+
+    def inertia_lower_bound(self) -> float | None:
+        return self.inertia_min
 
     kernel_regressor = staticmethod(two_link_regressor)
     kernel_bounds = staticmethod(two_link_bounds)

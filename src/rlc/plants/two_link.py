@@ -123,8 +123,9 @@ class TwoLinkArm(Plant):
 
     def kernel_params(self, iteration: int = 0) -> TwoLinkPlantParams:
         tau = self.disturbance
-        return TwoLinkPlantParams(self._model, self._amplitude, tau.phases(iteration, 2), 2.0 * np.pi * tau.frequency,
-                                  bool(np.any(self._amplitude != 0.0)))
+        disturbed = bool(np.any(self._amplitude != 0.0))
+        phases = tau.phases(iteration, 2) if disturbed else np.zeros(2)
+        return TwoLinkPlantParams(self._model, self._amplitude, phases, 2.0 * np.pi * tau.frequency, disturbed)
 
     # --- the truth's model terms, for tests, diagnostics and baselines --------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rlc.control.base import sigma_into
+from rlc.control.base import sigma_of
 from rlc.kernels import specialise
 
 STATUS_OK, STATUS_STATE, STATUS_INPUT = 0, 1, 2
@@ -65,11 +65,12 @@ class Part(NamedTuple):
 def _period_loop(x0, t0, timing, n_learned, reference, coefficients, plant_params, partition_params, sensor, law,
                  actuator, limits, logs):  # pragma: no cover - compiled
     """One period of the ZOH/RK4 loop. Shapes: x0 (m n,), reference (N+1, (m+1) n), logs as :class:`Logs`;
-    ``n_learned`` is p, the width of ``A``."""
-    nx = x0.shape[0]
+    ``n_learned`` is p, the width of ``A``. ``STATE_DIM`` (m n) and ``N_CHANNELS`` (n) are constants of the
+    specialisation, so the loops over the state unroll."""
+    nx = STATE_DIM  # noqa: F821 - bound by specialise
+    n = N_CHANNELS  # noqa: F821
     n_samples = timing.n_samples
     x_log, u_log, sigma_log = logs.x, logs.u, logs.sigma
-    n = u_log.shape[1]
     sensor_params, sensor_state = sensor.params, sensor.state
     law_params, law_state = law.params, law.state
     actuator_params, actuator_state = actuator.params, actuator.state
@@ -81,7 +82,7 @@ def _period_loop(x0, t0, timing, n_learned, reference, coefficients, plant_param
     applied = np.zeros(n)
     sigma = np.zeros(n)
     y = np.zeros(nx)
-    row = np.zeros(reference.shape[1])
+    row = np.zeros(REFERENCE_LENGTH)  # noqa: F821
     x = x0.copy()
     k1 = np.zeros(nx)
     k2 = np.zeros(nx)
@@ -95,10 +96,10 @@ def _period_loop(x0, t0, timing, n_learned, reference, coefficients, plant_param
         t = t0 + k * sample_period
         for i in range(nx):
             x_log[k, i] = x[i]
-        for i in range(row.shape[0]):
+        for i in range(REFERENCE_LENGTH):  # noqa: F821
             row[i] = reference[k, i]
         measure(k, t, x, sensor_params, sensor_state, y)  # noqa: F821 - bound by specialise
-        sigma_into(y, row, coefficients, sigma)
+        sigma_of(y, row, coefficients, sigma, N_CHANNELS, ORDER)  # noqa: F821
         for i in range(n):
             sigma_log[k, i] = sigma[i]
         if k == n_samples:
@@ -157,17 +158,21 @@ def period_loop(plant, partition, sensor, controller, actuator) -> Callable[...,
         actuator, limits, logs) -> (status, sample)`` with ``sensor``, ``law``, ``actuator`` each a :class:`Part`.
     """
     needs = controller.needs()
-    key = (plant.name, partition.name, sensor.name, controller.name, actuator.name, needs.regressor, needs.bounds)
+    shape = f"{plant.order}x{partition.n_channels}x{partition.n_learned}"
+    key = (plant.name, partition.name, sensor.name, controller.name, actuator.name, needs.regressor, needs.bounds,
+           shape)
     if key not in _SPECIALISED:
         flags = ("A" if needs.regressor else "") + ("B" if needs.bounds else "") or "none"
-        label = "__".join([plant.name, partition.name, sensor.name, controller.name, actuator.name, flags])
+        label = "__".join([plant.name, partition.name, sensor.name, controller.name, actuator.name, flags, shape])
+        step, finish = controller.kernels(partition)
         _SPECIALISED[key] = specialise(_period_loop, label, {
             "dynamics": plant.kernel_dynamics,
             "regressor": partition.kernel_regressor,
             "bounds": partition.kernel_bounds,
-            "measure": sensor.kernel_measure,
-            "control": controller.kernel_step,
-            "finish": controller.kernel_finish,
-            "actuate": actuator.kernel_actuate,
-        }, constants={"NEEDS_REGRESSOR": needs.regressor, "NEEDS_BOUNDS": needs.bounds})
+            "measure": sensor.kernel(state_dim=plant.state_dim, n_channels=plant.n_channels),
+            "control": step,
+            "finish": finish,
+            "actuate": actuator.kernel(n_channels=plant.n_channels),
+        }, constants={"NEEDS_REGRESSOR": needs.regressor, "NEEDS_BOUNDS": needs.bounds, "STATE_DIM": plant.state_dim,
+                      "N_CHANNELS": plant.n_channels, "ORDER": plant.order, "REFERENCE_LENGTH": (plant.order + 1) * plant.n_channels})
     return _SPECIALISED[key]

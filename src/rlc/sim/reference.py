@@ -38,7 +38,8 @@ def reference_period(
     """
     sensor, sensed = sensor_part
     actuator, actuated = actuator_part
-    measure, actuate = FixedSignature(sensor.kernel_measure), FixedSignature(actuator.kernel_actuate)
+    measure = FixedSignature(sensor.kernel(state_dim=plant.state_dim, n_channels=plant.n_channels))
+    actuate = FixedSignature(actuator.kernel(n_channels=plant.n_channels))
     n_samples = controller.n_samples
     ts = options.sample_period
     x = np.array(x0, dtype=float)

@@ -14,6 +14,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from rlc.actuation import Actuator
@@ -232,10 +233,11 @@ def simulate(
     nx, n, p = plant.state_dim, plant.n_channels, partition.n_learned
     errors = mode.errors(nx)
     previous_end = None if start.state is None else finite_array("initial state", start.state, shape=(nx,))
+    reference = _period_reference(trajectory, n_samples, ts, plant.order)
     online = OnlineController(controller, partition, n_samples=n_samples, sample_period=ts, memory=start.memory,
                               torque_limit=actuator.limits(n), limit_known=actuator.limit_known,
-                              known_delay=actuator.known_delay(), periodic=mode.name == "repetitive")
-    reference = _period_reference(trajectory, n_samples, ts, plant.order)
+                              known_delay=actuator.known_delay() + sensor.known_delay(), reference=reference,
+                              periodic=mode.name == "repetitive")
     sample_times = np.arange(n_samples + 1) * ts
     evaluate = controller.evaluator(truth, sample_times=sample_times, context=online.context) if truth else None
     timing = Timing(ts, options.substeps, n_samples)
@@ -319,12 +321,30 @@ def _columns(rows: list[dict[str, float | np.ndarray]]) -> dict[str, np.ndarray]
 
 def _iteration_metrics(i: int, reference: np.ndarray, logs: Logs, n: int, ts: float) -> dict[str, float | np.ndarray]:
     """max |e_j|, RMS σ, max |u| and the chattering index of one iteration (see :mod:`rlc.sim.results`)."""
-    error = reference[:, :n] - logs.x[:, :n]
-    duration = logs.u.shape[0] * ts
-    return {
-        "iteration": i,
-        "max_abs_e": np.max(np.abs(error), axis=0),
-        "rms_sigma": float(np.sqrt(np.mean(np.sum(logs.sigma**2, axis=1)))),
-        "max_abs_u": float(np.max(np.abs(logs.u))),
-        "chattering": float(np.sum(np.abs(np.diff(logs.u, axis=0))) / duration),
-    }
+    max_abs_e = np.zeros(n)
+    rms_sigma, max_abs_u, variation = period_metrics(reference, logs.x, logs.sigma, logs.u, max_abs_e)
+    return {"iteration": i, "max_abs_e": max_abs_e, "rms_sigma": rms_sigma, "max_abs_u": max_abs_u,
+            "chattering": variation / (logs.u.shape[0] * ts)}
+
+
+@nb.njit(cache=True)
+def period_metrics(reference, x, sigma, u, max_abs_e):  # pragma: no cover - compiled
+    """One pass over a period's logs: ``max_abs_e`` (n,) in place; returns (RMS σ, max |u|, Σ |Δu|)."""
+    n = max_abs_e.shape[0]
+    for k in range(x.shape[0]):
+        for j in range(n):
+            error = abs(reference[k, j] - x[k, j])
+            if error > max_abs_e[j]:
+                max_abs_e[j] = error
+    square = 0.0
+    for k in range(sigma.shape[0]):
+        for j in range(sigma.shape[1]):
+            square += sigma[k, j] * sigma[k, j]
+    peak = 0.0
+    variation = 0.0
+    for k in range(u.shape[0]):
+        for j in range(u.shape[1]):
+            peak = max(peak, abs(u[k, j]))
+            if k > 0:
+                variation += abs(u[k, j] - u[k - 1, j])
+    return np.sqrt(square / sigma.shape[0]), peak, variation

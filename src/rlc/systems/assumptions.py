@@ -88,6 +88,17 @@ def check_assumptions(system: NormalFormSystem, *, mode: str, period: float, sam
         f"smallest eigenvalue of B is {eigen[k]:.4g} < λ_min = {system.lambda_min:g} at {_point(states[k], times[k])}"
         if eigen[k] < system.lambda_min * (1 - 1e-9) else f"min λ(B) = {eigen[k]:.4g} ≥ λ_min = {system.lambda_min:g}"))
 
+    if system.gain_max is not None:
+        largest = [float(np.max(np.linalg.eigvalsh(0.5 * (b + b.T)))) for b in
+                   (_call(system.B, x, t) for x, t in zip(states, times))]
+        k = int(np.argmax(largest))
+        holds = largest[k] <= system.gain_max * (1 + 1e-9)
+        checks.append(AssumptionCheck(
+            "designer's gain_max (B ≤ gain_max)", holds,
+            f"largest eigenvalue of B is {largest[k]:.4g} > gain_max = {system.gain_max:g} at "
+            f"{_point(states[k], times[k])}" if not holds else
+            f"max λ(B) = {largest[k]:.4g} ≤ gain_max = {system.gain_max:g}"))
+
     worst_ratio, worst_text = 0.0, "B does not depend on z"
     step = 1e-6 * np.maximum(1.0, high - low)
     for l in range((m - 1) * n):

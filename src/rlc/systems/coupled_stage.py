@@ -124,4 +124,5 @@ system = NormalFormSystem(
     theta=true_theta,
     description=__doc__.split("\n\n")[0],
     signals=Signals(("p1", "p2"), ("m", "m"), ("F1", "F2"), ("N", "N"), 2),
+    gain_max=2.6,
 )

@@ -123,4 +123,5 @@ system = NormalFormSystem(
     theta=true_theta,
     description=__doc__.split("\n\n")[0],
     signals=Signals(("q",), ("rad",), ("u",), ("V",), 3),
+    gain_max=K0 * (1.0 + EPSILON) / (J * INDUCTANCE),
 )

@@ -45,6 +45,9 @@ class NormalFormSystem:
     signals : Signals, optional
         Names and units of the output ``x_1`` and of the input per channel (``y1..``, ``u1..``, unit ``1`` if
         omitted): figures, storage and the report use them.
+    gain_max : float, optional
+        Upper bound of the eigenvalues of B (``B ≤ gain_max I``): with it the sampled-data gain check knows
+        ``λ_min(B⁻¹) ≥ 1/gain_max`` (:mod:`rlc.control.gains`); checked on the box with Assumption 4.
     """
 
     name: str
@@ -69,6 +72,7 @@ class NormalFormSystem:
     theta: Callable | None = None
     description: str = ""
     signals: Signals | None = None
+    gain_max: float | None = None
 
     def __post_init__(self) -> None:
         nx = self.order * self.n_channels
@@ -96,7 +100,7 @@ class NormalFormSystem:
             raise ShapeError(f"{self.name} is of order {self.order}; the surface has order {surface.order}")
         return NormalFormPartition(surface, self.n_channels, self.xi, self.eta, self.xi_sizes, self.eta_sizes,
                                    self.lipschitz, self.d_min, self.d_max, self.lambda_min, self.lambda_max,
-                                   self.name)
+                                   self.name, gain_max=self.gain_max)
 
     def kappa(self, surface: SlidingSurface, trajectory: Trajectory, times: np.ndarray) -> np.ndarray:
         """``κ = Σ_j c_j x_d^{(j)} − f(x̄_d, t)`` at ``times``, shape (T, n)."""
