@@ -62,7 +62,7 @@ def test_run_writes_every_file(small_run):
     assert "| reset | reset | 4 |" in report and "figures/reset_max_error.png" in report
     assert not list(out.rglob("*.tmp"))  # no temporary left behind
     header = (out / "reset" / "metrics.csv").read_text().splitlines()[0]
-    assert header == "iteration,max_abs_e1,max_abs_e2,rms_sigma,max_abs_u,E,dE,dE_bound,chattering"
+    assert header == "iteration,max_abs_e1,max_abs_e2,rms_sigma,max_abs_u,E,dE,dE_bound,chattering,memory_rms"
 
 
 def test_metrics_agree_with_the_library(small_run):
@@ -101,7 +101,7 @@ def test_hdf5_layout(small_run):
         assert f["u"].attrs["units"] == "N*m" and f["x"].attrs["units"] == "rad, rad/s"
         assert all(str(f[name].attrs["units"]).isascii() for name in f if name != "metrics")
         assert set(f["metrics"]) == {"iteration", "max_abs_e", "rms_sigma", "max_abs_u", "E", "dE", "dE_bound",
-                                     "chattering"}
+                                     "chattering", "memory_rms"}
         np.testing.assert_array_equal(f["memory"][0], 0.0)  # v_0 = 0
         # the memory of iteration i+1 is what iteration i left
         np.testing.assert_array_equal(f["memory"][3], f["memory"][3])

@@ -93,7 +93,7 @@ def actuate(k, t, command, params, state, applied):  # pragma: no cover - compil
         elif value < -limit:
             value = -limit
         state.limited[i] = value
-        output = state.output[i] + params.lag * (value - state.output[i])
+        output = value + (1.0 - params.lag) * (state.output[i] - value)  # exactly value without a lag
         state.output[i] = output
         applied[i] = output
 

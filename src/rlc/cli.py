@@ -61,6 +61,23 @@ def _run_with_progress(work, quiet: bool, units: dict[str, str]):
             raise _fail(str(error)) from None
 
 
+def _gain_checks(setups, *, strict: bool, show: bool) -> None:
+    """Print the sampled-data gain check of every case (lines if ``show``) and its warnings on stderr; with
+    ``strict``, a warning is bad input (exit 2)."""
+    from rlc.experiments.gaincheck import check_case
+
+    warned = False
+    for name, setup in setups.items():
+        check = check_case(name, setup)
+        if show:
+            typer.echo(check.line)
+        for warning in check.warnings:
+            warned = True
+            console.print(f"[bold yellow]warning:[/] {escape(warning)}", highlight=False, soft_wrap=True)
+    if strict and warned:
+        raise _fail("--strict: the gain check warned (see above)")
+
+
 def _units(setups) -> dict[str, str]:
     """The tracking error's unit of each case."""
     return {name: setup.plant.signals.error_unit() for name, setup in setups.items()}
@@ -87,6 +104,7 @@ def run(
     assignments: list[str] = typer.Option([], "--set", help="Override a key: --set cases.reset.run.iterations=10"),
     resume: Path = typer.Option(None, "--resume", help="Continue learning from the memory saved in this folder."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    strict: bool = typer.Option(False, "--strict", help="Refuse (exit 2) a config the gain check warns about."),
 ) -> None:
     """Run every case of an experiment; write config.toml, <case>/metrics.csv, <case>/trials.h5, figures, report."""
     from rlc.experiments.execute import run_experiment, validate
@@ -94,6 +112,7 @@ def run(
     experiment = _load(config, assignments)
     try:
         setups = validate(experiment)
+        _gain_checks(setups, strict=strict, show=False)
     except (ConfigError, RLCError) as error:
         raise _fail(str(error)) from None
     folder = out if out is not None else Path("runs") / experiment.name
@@ -170,8 +189,9 @@ def config_show(
 def config_check(
     config: Path = typer.Argument(..., help="Config to check."),
     assignments: list[str] = typer.Option([], "--set", help="Override a key before checking."),
+    strict: bool = typer.Option(False, "--strict", help="Exit 2 when the gain check warns."),
 ) -> None:
-    """Validate a config and every combination in it, without running."""
+    """Validate a config and every combination in it, without running; predict the sampled-data gain limits."""
     from rlc.experiments.execute import validate
 
     experiment = _load(config, assignments)
@@ -183,3 +203,7 @@ def config_check(
         case = experiment.cases[name]
         typer.echo(f"{name}: ok — {case.run.mode}, {case.run.iterations} iterations, {setup.n_samples} samples "
                    f"per period, A is {setup.partition.n_channels}×{setup.partition.n_learned}")
+    try:
+        _gain_checks(setups, strict=strict, show=True)
+    except (ConfigError, RLCError) as error:
+        raise _fail(str(error)) from None

@@ -160,6 +160,15 @@ class ControllerSpec(abc.ABC):
         """Python-side processing of the memory between periods (e.g. a zero-phase filter); in place.
         ``periodic`` when the memory is periodic (repetitive mode)."""
 
+    needs_analysis: ClassVar[bool] = False
+    """Whether the law's parameters need the sampled-data gain analysis of the task (:meth:`gain_analysis`)."""
+
+    def gain_analysis(self, partition: Partition, reference: np.ndarray, *, sample_period: float,
+                      delay: float = 0.0):
+        """The sampled-data gain check of this law on a task (:mod:`rlc.control.gains`), or None if the law has
+        no such check or the partition knows no nominal inertia."""
+        return None
+
     def evaluator(self, truth: Truth, *, sample_times: np.ndarray, context: LawContext) -> Evaluator | None:
         """This law's evaluation per iteration, or None if it has none."""
         return None

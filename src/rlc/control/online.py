@@ -164,10 +164,9 @@ class OnlineController:
             self.reference = finite_array("reference", reference,
                                           shape=(self.n_samples + 1, (partition.order + 1) * n))
         analysis = None
-        if getattr(spec, "needs_analysis", False) and self.reference is not None:
-            from rlc.control.gains import analyse
-
-            analysis = analyse(partition, self.reference, sample_period=self.sample_period)
+        if spec.needs_analysis and self.reference is not None:
+            analysis = spec.gain_analysis(partition, self.reference, sample_period=self.sample_period,
+                                          delay=float(known_delay))
         self.context = LawContext(self.sample_period, self.n_samples, known_limit, int(known_delay), analysis)
         self.params = spec.kernel_params(self.context, partition)
         self.state = spec.init_state(initial, partition, self.context)

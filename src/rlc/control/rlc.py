@@ -197,9 +197,21 @@ class RLCGains(ControllerSpec):
         return 0 if self.learning_law == "literal" else 1 + int(context.known_delay)
 
     @property
-    def needs_analysis(self) -> bool:
+    def needs_analysis(self) -> bool:  # type: ignore[override]
         """Whether the law's gains come from the sampled-data gain analysis (``gain_scaling = "auto"``)."""
         return self.gain_scaling == "auto"
+
+    def gain_analysis(self, partition: Partition, reference: np.ndarray, *, sample_period: float,
+                      delay: float = 0.0):
+        """The sampled-data gain check of these gains on the task with ``delay`` samples between measurement and
+        effect (:func:`rlc.control.gains.analyse`)."""
+        if self.is_pd:
+            return None
+        from rlc.control.gains import analyse
+
+        return analyse(partition, reference, sample_period=sample_period, beta_ff=self.beta_ff,
+                       beta_fb=self.beta_fb, boundary_layer=None if self.switching == "sgn" else self.boundary_layer,
+                       full_robust=self.robust_part == "eq17", delay=delay)
 
     def parameter_gains(self, partition: Partition, context: LawContext) -> np.ndarray:
         """The diagonal of Γ, shape (p,)."""
@@ -209,7 +221,7 @@ class RLCGains(ControllerSpec):
         if self.gain_scaling == "auto":
             if context.analysis is None:
                 raise InvalidParameterError(
-                    "gain_scaling = 'auto' needs the designer's inertia bound (the partition gives none) and the "
+                    "gain_scaling = 'auto' needs the designer's nominal inertia (the partition gives none) and the "
                     "task's reference")
             return np.ascontiguousarray(context.analysis.auto_gains, dtype=float)
         return np.full(n_learned, self.beta_ff)

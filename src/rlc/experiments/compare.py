@@ -228,6 +228,11 @@ def claims(rows: list[dict[str, Any]]) -> list[str]:
     if all(row is not None for row in payload):
         out.append("With the link-2 payload +50 % (unknown to all): RLC ends at " + worst(payload[0]) +
                    ", computed torque at " + worst(payload[1]) + ", adaptive at " + worst(payload[2]) + ".")
+    plain, filtered = get("realistic", "rlc"), get("realistic", "rlc-q")
+    if plain is not None and filtered is not None and len(plain["worst"]) and len(filtered["worst"]):
+        verdict = "holds" if filtered["worst"][-1] < 0.1 * plain["worst"][-1] else "does not hold"
+        out.append(f"With a real arm's sensing and actuation, learning needs the Q-filter ({verdict}): the "
+                   f"Q-filtered RLC ends at {worst(filtered)}, the unfiltered law at {worst(plain)}.")
     diverged = [f"{r['controller']} on {r['scenario']}" for r in rows if r["status"] == "diverged"]
     if diverged:
         out.append("Diverged: " + ", ".join(diverged) + ".")

@@ -180,7 +180,7 @@ class SerialPlantConfig(_Kinded):
     integrator: Literal["RK4", "Euler", "implicit", "implicitfast"] = key("implicitfast", "MuJoCo's integrator")
     joint_damping: float | list[float] = key(0.0, "viscous joint friction, unknown to the partition", "N·m·s/rad")
     joint_frictionloss: float | list[float] = key(0.0, "dry joint friction, unknown to the partition", "N·m")
-    joint_armature: float | list[float] = key(0.0, "rotor inertia (MuJoCo only), unknown to the partition", "kg·m²")
+    joint_armature: float | list[float] = key(0.0, "rotor inertia added to M, unknown to the partition", "kg·m²")
 
     @model_validator(mode="after")
     def _named(self) -> "SerialPlantConfig":
@@ -253,10 +253,12 @@ class SerialPartitionConfig(_Surface):
     torque_bound: float | list[float] = key(1.0, "bound on the torque the partition does not model, per joint",
                                             "N·m")
     safety: float = key(1.2, "factor on the sampled max ‖∂M/∂q_l‖", gt=0.0, le=100.0, **Finite)
+    armature: float | list[float] = key(0.0, "rotor inertia per joint the designer knows of: the sampled-data gain "
+                                             "check adds it to the nominal M (A does not model it)", "kg·m²")
 
     _check = field_validator("lambda_max")(classmethod(lambda cls, v: _non_negative_list(v)))
 
-    @field_validator("torque_bound")
+    @field_validator("torque_bound", "armature")
     @classmethod
     def _bound(cls, value: float | list[float]) -> float | list[float]:
         values = value if isinstance(value, list) else [value]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from rlc.errors import InvalidParameterError
 from rlc.experiments.schema import CaseConfig, ConfigError
 from rlc.partitions.serial import SerialArmPartition
 from rlc.plants.serial import MuJoCoArm, PinocchioArm
@@ -41,15 +40,15 @@ def build_serial(prefix: str, case: CaseConfig, surface: SlidingSurface, traject
             plant = MuJoCoArm(model, damping=p.joint_damping, armature=p.joint_armature,
                               frictionloss=p.joint_frictionloss, integrator=p.integrator)
         else:
-            if np.any(np.asarray(p.joint_armature) != 0.0):
-                raise InvalidParameterError("joint_armature needs engine = 'mujoco'")
-            plant = PinocchioArm(model, viscous=p.joint_damping, coulomb=p.joint_frictionloss)
+            plant = PinocchioArm(model, viscous=p.joint_damping, coulomb=p.joint_frictionloss,
+                                 armature=p.joint_armature)
     with at(f"{prefix}.partition"):
         lam = None if case.partition.lambda_max == "model" else case.partition.lambda_max
         if lam is not None and len(lam) != model.nv:
             raise ConfigError("lambda_max", f"needs {model.nv} entries for {p.robot}, got {len(lam)}")
         partition = SerialArmPartition(model, surface=surface, disturbance_bounds=case.partition.torque_bound,
-                                       lambda_max=lam, safety=case.partition.safety)
+                                       lambda_max=lam, safety=case.partition.safety,
+                                       armature=case.partition.armature)
     with at(f"{prefix}.controller"):
         law = controller(partition)
     truth = serial_truth(plant, partition, trajectory) if isinstance(plant, PinocchioArm) else None

@@ -53,18 +53,18 @@ def metric_units(signals: Signals) -> dict[str, str]:
     return {"iteration": "1", "max_abs_e": _joined(signals.output_units),
             "rms_sigma": ascii_unit(signals.sigma_unit()), "max_abs_u": ascii_unit(signals.input_unit()),
             "E": "(units of gamma)^2*s", "dE": "(units of gamma)^2*s", "dE_bound": "(units of gamma)^2*s",
-            "chattering": ascii_unit(signals.input_unit()) + "/s"}
+            "chattering": ascii_unit(signals.input_unit()) + "/s", "memory_rms": "units of gamma"}
 
 
 def metrics_csv(result: RunResult) -> str:
-    """``iteration,max_abs_e1..N,rms_sigma,max_abs_u[,E,dE,dE_bound],chattering`` as CSV text."""
+    """``iteration,max_abs_e1..N,rms_sigma,max_abs_u[,E,dE,dE_bound],chattering,memory_rms`` as CSV text."""
     m = result.metrics
     n = m["max_abs_e"].shape[1] if m["max_abs_e"].ndim == 2 else 0
     header = ["iteration", *(f"max_abs_e{j + 1}" for j in range(n)), "rms_sigma", "max_abs_u"]
     has_truth = "E" in m
     if has_truth:
         header += ["E", "dE", "dE_bound"]
-    header.append("chattering")
+    header += ["chattering", "memory_rms"]
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(header)
@@ -73,7 +73,7 @@ def metrics_csv(result: RunResult) -> str:
                repr(float(m["rms_sigma"][i])), repr(float(m["max_abs_u"][i]))]
         if has_truth:
             row += [repr(float(m[key][i])) for key in ("E", "dE", "dE_bound")]
-        row.append(repr(float(m["chattering"][i])))
+        row += [repr(float(m["chattering"][i])), repr(float(m["memory_rms"][i]))]
         writer.writerow(row)
     return buffer.getvalue()
 

@@ -54,9 +54,9 @@ class Partition(abc.ABC):
     def kernel_params(self) -> tuple:
         """Typed parameters of the compiled kernels (a NamedTuple)."""
 
-    def inertia_lower_bound(self) -> float | None:
-        """The designer's lower bound of the eigenvalues of ``M`` (or of ``B⁻¹``), for the sampled-data gain check
-        (:mod:`rlc.control.gains`); None when unknown."""
+    def nominal_inertia(self, x: np.ndarray) -> np.ndarray | None:
+        """The designer's nominal ``M(q)`` at the state ``x`` (or a matrix below ``B⁻¹``), shape (n, n), for the
+        sampled-data gain check (:mod:`rlc.control.gains`); None when the designer knows none."""
         return None
 
     def regressor(self, t: float, x: np.ndarray) -> np.ndarray:

@@ -190,9 +190,9 @@ class NormalFormPartition(Partition):
         object.__setattr__(self, "name", f"{self.name}_{source_fingerprint(functions.values())}")
         object.__setattr__(self, "kernel_regressor", specialise(_normal_form_regressor, self.name, functions))
 
-    def inertia_lower_bound(self) -> float | None:
-        """``λ_min(B⁻¹) ≥ 1 / gain_max`` when the designer gave ``gain_max``."""
-        return None if self.gain_max is None else 1.0 / self.gain_max
+    def nominal_inertia(self, x: np.ndarray) -> np.ndarray | None:
+        """``I / gain_max`` (below ``B⁻¹``) when the designer gave ``gain_max``."""
+        return None if self.gain_max is None else np.eye(self.n_channels) / self.gain_max
 
     @property
     def compiled(self) -> bool:

@@ -61,19 +61,15 @@ def joint_range(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
     return np.where(degenerate, -np.pi, low), np.where(degenerate, np.pi, high)
 
 
-def inertia_bounds(model: pin.Model, *, samples: int = 300, seed: int = 0) -> tuple[np.ndarray, float]:
-    """``max ‖∂M/∂q_l‖`` per joint (nv,) (central differences of CRBA) and ``min λ_min(M)`` over random
-    configurations in the joint range."""
+def mass_derivative_bounds(model: pin.Model, *, samples: int = 300, seed: int = 0) -> np.ndarray:
+    """``max ‖∂M/∂q_l‖`` over random configurations in the joint range (central differences of CRBA), (nv,)."""
     data = model.createData()
     rng = np.random.default_rng(seed)
     low, high = joint_range(model)
     step = 1e-6
     worst = np.zeros(model.nv)
-    lightest = np.inf
     for _ in range(samples):
         q = rng.uniform(low, high)
-        mass = pin.crba(model, data, q)
-        lightest = min(lightest, float(np.linalg.eigvalsh(np.triu(mass) + np.triu(mass, 1).T)[0]))
         for l in range(model.nv):
             up, down = q.copy(), q.copy()
             up[l] += step
@@ -83,12 +79,7 @@ def inertia_bounds(model: pin.Model, *, samples: int = 300, seed: int = 0) -> tu
             md = pin.crba(model, data, down)
             md = np.triu(md) + np.triu(md, 1).T
             worst[l] = max(worst[l], np.linalg.norm((mu - md) / (2 * step), 2))
-    return worst, lightest
-
-
-def mass_derivative_bounds(model: pin.Model, *, samples: int = 300, seed: int = 0) -> np.ndarray:
-    """``max ‖∂M/∂q_l‖`` over random configurations in the joint range (central differences of CRBA), (nv,)."""
-    return inertia_bounds(model, samples=samples, seed=seed)[0]
+    return worst
 
 
 class SerialPartitionParams(NamedTuple):
@@ -127,13 +118,17 @@ class SerialArmPartition(Partition):
         Whether A carries viscous and Coulomb columns.
     samples, seed
         Random states used for the base parameters and the λ estimate.
+    armature : array_like, optional
+        Rotor inertia per joint the designer knows of (kg·m²); A does not model it, the sampled-data gain check
+        adds it to the nominal inertia. Zero by default.
     """
 
     kernel_bounds = staticmethod(serial_bounds)
     compiled = False
 
     def __init__(self, model: pin.Model, *, surface: SlidingSurface, disturbance_bounds, lambda_max=None,
-                 safety: float = 1.2, friction: bool = True, samples: int = 200, seed: int = 0) -> None:
+                 safety: float = 1.2, friction: bool = True, samples: int = 200, seed: int = 0,
+                 armature=0.0) -> None:
         if surface.order != 2:
             raise InvalidParameterError(f"a serial arm is second order; the surface has order {surface.order}")
         self.model = model
@@ -149,11 +144,13 @@ class SerialArmPartition(Partition):
         if np.any(bounds < 0):
             raise InvalidParameterError(f"disturbance_bounds must be >= 0, got {bounds}")
         self.disturbance_bounds = bounds.copy()
-        safety = positive_scalar("safety", safety)
-        derivative, lightest = inertia_bounds(model, seed=seed)
-        self.inertia_min = lightest / safety
+        armature = np.broadcast_to(finite_array("armature", armature), (n,))
+        if np.any(armature < 0):
+            raise InvalidParameterError(f"armature must be >= 0, got {armature}")
+        self.armature = armature.copy()
         if lambda_max is None:
-            self.lambda_max = safety * derivative
+            safety = positive_scalar("safety", safety)
+            self.lambda_max = safety * mass_derivative_bounds(model, seed=seed)
         else:
             self.lambda_max = np.broadcast_to(finite_array("lambda_max", lambda_max), (n,)).copy()
         rng = np.random.default_rng(seed)
@@ -177,9 +174,10 @@ class SerialArmPartition(Partition):
         self._viscous_columns = self._full.stop + np.arange(n)
         self._coulomb_columns = self._full.stop + n + np.arange(n)
 
-    def inertia_lower_bound(self) -> float | None:
-        """The sampled ``min λ_min(M)`` over the joint range divided by the safety factor, kg·m²."""
-        return self.inertia_min
+    def nominal_inertia(self, x: np.ndarray) -> np.ndarray | None:
+        """``M(q)`` of the nominal model plus the armature the designer knows of, kg·m²."""
+        mass = pin.crba(self.model, self._data, np.ascontiguousarray(x[: self.n_channels]))
+        return np.triu(mass) + np.triu(mass, 1).T + np.diag(self.armature)
 
     def kernel_params(self) -> SerialPartitionParams:
         return SerialPartitionParams(self.l_g, np.ascontiguousarray(self.lambda_max, dtype=float))

@@ -90,13 +90,6 @@ def two_link_bounds(t, x, reference, params):  # pragma: no cover - compiled
     return params.l_g, params.lambda1 * abs(x[2]) + params.lambda2 * abs(x[3])
 
 
-def inertia_lower_bound(parameters: TwoLinkParameters) -> float:
-    """``min_q λ_min(M(q))`` of the two-link arm (M depends on ``q2`` only; sampled every 0.5°), kg·m²."""
-    _, b2, _, b4, _, _ = parameters.lumped()
-    q2 = np.linspace(-np.pi, np.pi, 721)
-    return float(min(np.linalg.eigvalsh(parameters.mass_matrix(np.array([0.0, angle])))[0] for angle in q2))
-
-
 def mass_derivative_bounds(parameters: TwoLinkParameters) -> tuple[float, float]:
     """``(λ1,max, λ2,max)``: ``max_q ‖∂M/∂q_l‖`` of the two-link arm.
 
@@ -123,15 +116,15 @@ class TwoLinkPartition(Partition):
         Per-joint bound on the unstructured torque ``|d_j|``, N·m; ``l_g`` is their Euclidean norm (eq. 10).
     friction : {"paper", "stribeck"}
         Which friction structure ``A`` carries (must match the plant's model to make ``g = d``).
-    inertia_min : float, optional
-        Lower bound of ``λ_min(M)``, kg·m² (for the sampled-data gain check); computed by :meth:`from_model`.
+    nominal : TwoLinkParameters, optional
+        The designer's nominal model (its ``M(q)`` for the sampled-data gain check); set by :meth:`from_model`.
     """
 
     surface: SlidingSurface
     lambda_max: tuple[float, float]
     disturbance_bounds: tuple[float, float]
     friction: str = "paper"
-    inertia_min: float | None = None
+    nominal: TwoLinkParameters | None = None
     name = "two_link"
     n_channels = 2
 
@@ -160,7 +153,7 @@ class TwoLinkPartition(Partition):
         lam = mass_derivative_bounds(parameters) if lambda_max is None else lambda_max
         spread = parameters.friction_bound
         bounds = (spread + extra_disturbance[0], spread + extra_disturbance[1])
-        return cls(SlidingSurface((c1,)), lam, bounds, parameters.friction, inertia_lower_bound(parameters))
+        return cls(SlidingSurface((c1,)), lam, bounds, parameters.friction, parameters)
 
     @classmethod
     def paper(cls) -> "TwoLinkPartition":
@@ -176,8 +169,9 @@ class TwoLinkPartition(Partition):
         """Bound on ``‖g‖`` (eq. 10), N·m."""
         return float(np.hypot(*self.disturbance_bounds))
 
-    def inertia_lower_bound(self) -> float | None:
-        return self.inertia_min
+    def nominal_inertia(self, x: np.ndarray) -> np.ndarray | None:
+        """``M(q)`` of the nominal model, kg·m²."""
+        return None if self.nominal is None else self.nominal.mass_matrix(x[:2])
 
     kernel_regressor = staticmethod(two_link_regressor)
     kernel_bounds = staticmethod(two_link_bounds)

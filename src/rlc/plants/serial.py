@@ -51,15 +51,18 @@ class PinocchioArm(Plant):
         The arm (the truth).
     viscous, coulomb : array_like, optional
         Joint friction ``f_v q̇ + f_c sgn(q̇)`` per joint (N·m·s/rad, N·m); zero by default.
+    armature : array_like, optional
+        Rotor inertia per joint added to the diagonal of M (kg·m²); zero by default.
     """
 
     order = 2
     compiled = False
     kernel_dynamics = None
 
-    def __init__(self, model: pin.Model, *, viscous=0.0, coulomb=0.0) -> None:
-        self.model = model
-        self.data = model.createData()
+    def __init__(self, model: pin.Model, *, viscous=0.0, coulomb=0.0, armature=0.0) -> None:
+        self.model = pin.Model(model)
+        self.model.armature = _per_joint("armature", armature, model.nv)
+        self.data = self.model.createData()
         self.n_channels = model.nv
         self.name = f"pinocchio_{model.name}"
         self.signals = arm_signals(model)

@@ -7,6 +7,8 @@ Metrics per iteration i (or period), over the samples ``t_0 .. t_N`` of that ite
 * ``max_abs_u`` — ``max_k max_j |u_j(t_k)|`` of the applied input (N·m for a robot);
 * ``chattering`` — total variation of the applied input per second, ``Σ_k Σ_j |u_j[k+1] − u_j[k]| / T_f``
   (N·m/s);
+* ``memory_rms`` — ``(mean v²)^½`` of the law's memory after the iteration (0 without one): a learning memory
+  that drifts under noise shows here;
 * with the true γ known: ``E`` = ``E_i`` of eq. (13) at ``t = T_f`` (rectangle rule over the samples),
   ``dE`` = ``E_{i+1} − E_i`` and ``dE_bound`` = the right-hand side of inequality (19).
 """

@@ -293,6 +293,7 @@ def simulate(
                     mode=mode.name, iteration=i, time=time, result=finished(),
                 )
             metrics = _iteration_metrics(i, reference, logs, n, ts)
+            metrics["memory_rms"] = float(np.sqrt(np.mean(online.memory**2))) if online.memory.size else 0.0
             if evaluate is not None:
                 metrics.update(evaluate(memory_before, online.memory, logs.x, logs.sigma))
             if keep.keeps(i - first, iterations):

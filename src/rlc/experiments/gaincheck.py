@@ -1,0 +1,71 @@
+"""The sampled-data gain check of every case of a config: what ``rlc config check`` and ``rlc run`` print.
+
+For each RLC case the check (:mod:`rlc.control.gains`) predicts the largest stable β_ff and β_fb from the
+designer's knowledge along the desired trajectory; a case whose ``controller.beta_ff`` exceeds the prediction, or
+whose feedback alone is beyond what its sampling period supports, gets a warning naming the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlc.control.rlc import RLCGains
+from rlc.experiments.build import CaseSetup
+from rlc.trajectory import reference_samples
+
+
+@dataclass(frozen=True)
+class GainCheck:
+    """The gain check of one case: a line to print and the warnings (each naming its key)."""
+
+    line: str
+    warnings: tuple[str, ...]
+
+
+def check_case(name: str, setup: CaseSetup) -> GainCheck:
+    """The gain check of case ``name``."""
+    law = setup.controller
+    if not isinstance(law, RLCGains) or law.is_pd:
+        return GainCheck(f"{name}: no sampled-data gain check for this law", ())
+    ts = setup.options.sample_period
+    reference = reference_samples(setup.trajectory, np.arange(setup.n_samples + 1) * ts, setup.plant.order)
+    delay = loop_delay(setup)
+    analysis = law.gain_analysis(setup.partition, reference, sample_period=ts, delay=delay)
+    if analysis is None:
+        return GainCheck(f"{name}: no sampled-data gain check (the partition knows no nominal inertia)", ())
+    limit = analysis.feedback_limit if law.learning_law == "none" else analysis.beta_ff_limit()
+    key = f"cases.{name}.controller"
+    warnings = []
+    delayed = f" with {delay:.2g} samples of delay" if delay else ""
+    if analysis.feedback_alone >= 1.0:
+        warnings.append(
+            f"{key}.beta_fb: the feedback alone (β_fb + ½ρ_BB + l_g/δ on the lightest inertia) is "
+            f"{analysis.feedback_alone:.2f} times the sampled-data limit at T_s = {ts * 1e3:g} ms{delayed}: lower "
+            f"beta_fb, widen boundary_layer or sample faster")
+    if law.gain_scaling == "auto":
+        line = (f"{name}: gain_scaling = 'auto': the stiffest learning mode deadbeat "
+                f"(Γ from {analysis.auto_gains.min():.3g} to {analysis.auto_gains.max():.3g})")
+    else:
+        line = (f"{name}: predicted largest stable beta_ff ≈ {limit:.3g} (learning {analysis.learning_limit:.3g}, "
+                f"feedback {analysis.feedback_limit:.3g}), beta_fb ≈ {max(analysis.beta_fb_limit, 0.0):.3g} at "
+                f"T_s = {ts * 1e3:g} ms{delayed}; configured beta_ff = {law.beta_ff:g}, beta_fb = {law.beta_fb:g}")
+        if law.beta_ff > limit:
+            warnings.append(f"{key}.beta_ff = {law.beta_ff:g} exceeds the predicted sampled-data limit {limit:.3g} at "
+                            f"T_s = {ts * 1e3:g} ms: expect divergence (README, \"Choosing gains\")")
+        if analysis.beta_fb_limit >= 0 and law.beta_fb > analysis.beta_fb_limit:
+            warnings.append(f"{key}.beta_fb = {law.beta_fb:g} exceeds the predicted sampled-data limit "
+                            f"{analysis.beta_fb_limit:.3g} at T_s = {ts * 1e3:g} ms")
+    return GainCheck(line, tuple(warnings))
+
+
+def loop_delay(setup: CaseSetup) -> float:
+    """Samples between a measurement and the effect of the command computed from it, beyond the hold: the
+    actuator's and the sensor's delays and, for a velocity estimated through a first-order low-pass of cut-off
+    ``f_c``, its lag ``1/(2π f_c T_s)``."""
+    sensor = setup.sensor
+    delay = float(getattr(setup.actuator, "delay_samples", 0)) + float(getattr(sensor, "delay_samples", 0))
+    if getattr(sensor, "velocity", "measured") == "difference":
+        delay += 1.0 / (2.0 * np.pi * sensor.velocity_cutoff_hz * setup.options.sample_period)
+    return delay
