@@ -85,10 +85,11 @@ def test_online_controller_one_sample_at_a_time(rng):
     expected = 0.5 * 10 * a @ a.T @ sigma + (0.5 * rho + 10) * sigma + partition.l_g * np.clip(sigma / 0.1, -1, 1)
     np.testing.assert_allclose(u, expected, rtol=1e-13)
     controller.step(0.001, x, xd)
-    with pytest.raises(InvalidParameterError, match="end_period"):
+    with pytest.raises(InvalidParameterError, match="close the period"):
         controller.step(0.002, x, xd)
     controller.end_period(x, xd)
-    controller.step(0.0, x, xd)
+    np.testing.assert_allclose(controller.step(0.002, x, xd), controller.last_output)  # t = T_f: next period's 0
+    assert controller.fault is None and controller.iteration == 1
 
 
 def test_gains_and_memory_are_validated():

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from rlc import OnlineController, RLCGains, SineCubedTrajectory, simulate
+from rlc.control.memory_file import MemoryFileError
 from rlc.errors import ShapeError
 
 
@@ -63,9 +64,9 @@ def test_a_memory_of_another_task_is_refused(tmp_path, paper_partition, periodic
     saved.save(tmp_path / "memory.npz")
     other_task = SineCubedTrajectory((0.1, 0.1), (-1.5, 0.0), 1.0, True)
     other = OnlineController(RLCGains(), paper_partition, n_samples=1000, sample_period=1e-3, trajectory=other_task)
-    with pytest.raises(ShapeError, match="task"):
+    with pytest.raises(MemoryFileError, match="task"):
         other.load(tmp_path / "memory.npz")
     finer = OnlineController(RLCGains(), paper_partition, n_samples=2000, sample_period=5e-4,
                              trajectory=periodic_trajectory)
-    with pytest.raises(ShapeError, match="n_samples"):
+    with pytest.raises(MemoryFileError, match="shape"):
         finer.load(tmp_path / "memory.npz")

@@ -101,6 +101,32 @@ def test_urdf_partition_identity_for_every_shipped_robot(rng, name):
     assert partition.n_learned < full  # base parameters shrink A
 
 
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_a_partition_without_gravity_is_the_identity_of_the_gravity_free_dynamics(rng, name):
+    """For a robot that compensates gravity itself: A γ = M(κ + π) + C q̇ + f(q̇), no g(q) (the arm's gravity
+    vector switched off in an independent Pinocchio model)."""
+    model = load_robot(name)
+    partition = SerialArmPartition(model, surface=SlidingSurface((2.5,)), disturbance_bounds=0.5, gravity=False)
+    with_gravity = SerialArmPartition(model, surface=SlidingSurface((2.5,)), disturbance_bounds=0.5)
+    weightless = pin.Model(model)
+    weightless.gravity = pin.Motion.Zero()
+    data = weightless.createData()
+    plant = PinocchioArm(model, viscous=0.4, coulomb=0.3)
+    low, high = joint_range(model)
+    n = model.nv
+    a = np.zeros((n, partition.n_learned))
+    for _ in range(50):
+        x = np.concatenate([rng.uniform(low, high), rng.normal(size=n)])
+        kappa = rng.normal(size=n)
+        partition.kernel_regressor(0.0, x, partition.kernel_params(), a)
+        gamma = partition.true_gamma(model, kappa[None], viscous=0.4, coulomb=0.3)[0]
+        q, qdot = x[:n], x[n:]
+        expected = pin.rnea(weightless, data, q, qdot, kappa - 2.5 * qdot) + plant.friction(qdot)
+        np.testing.assert_allclose(a @ gamma, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    assert partition.name == with_gravity.name + "_nogravity"
+    assert partition.n_learned <= with_gravity.n_learned
+
+
 def test_lambda_estimate_bounds_the_mass_derivative(rng):
     model = load_robot("ur5")
     partition = SerialArmPartition(model, surface=SlidingSurface((2.0,)), disturbance_bounds=0.1, safety=1.0)

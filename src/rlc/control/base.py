@@ -160,6 +160,12 @@ class ControllerSpec(abc.ABC):
         """Python-side processing of the memory between periods (e.g. a zero-phase filter); in place.
         ``periodic`` when the memory is periodic (repetitive mode)."""
 
+    def at_sample(self, state: NamedTuple, *, sample: int, absolute: int) -> None:
+        """Tell the law which sample comes next when the loop may skip samples (an online loop on a robot's
+        clock): ``sample`` within the period and ``absolute`` counted over periods that continue each other. A
+        law that learns from a later sample than the one it stored (the shifted RLC law, ILC) must not learn
+        across a skipped sample. The compiled simulation loop never skips and does not call this."""
+
     needs_analysis: ClassVar[bool] = False
     """Whether the law's parameters need the sampled-data gain analysis of the task (:meth:`gain_analysis`)."""
 

@@ -110,6 +110,11 @@ class ILCGains(ControllerSpec):
     def begin_period(self, state: ILCState, *, continuing: bool) -> None:
         state.previous_row[0] = -1
 
+    def at_sample(self, state: ILCState, *, sample: int, absolute: int) -> None:
+        """A row learns from the next sample's errors only: after a skipped sample it learns nothing."""
+        if state.previous_row[0] != sample - 1:
+            state.previous_row[0] = -1
+
     def after_period(self, state: ILCState, *, context: LawContext, periodic: bool) -> None:
         """Zero-phase Q-filter of the feed-forward along time (if configured; :mod:`rlc.control.qfilter`)."""
         if self.q_filter_hz is not None:

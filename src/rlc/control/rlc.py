@@ -247,6 +247,10 @@ class RLCGains(ControllerSpec):
         if not continuing:
             state.stamps[:] = -1
 
+    def at_sample(self, state: RLCState, *, sample: int, absolute: int) -> None:
+        """The step count is the robot's sample count: a slot stored before a skipped sample is never due."""
+        state.clock[0] = absolute
+
     def after_period(self, state: RLCState, *, context: LawContext, periodic: bool) -> None:
         """The Q-filter and forgetting of the memory, if configured (:mod:`rlc.control.qfilter`)."""
         if self.is_pd or self.learning_law == "none":

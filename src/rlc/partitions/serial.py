@@ -121,6 +121,9 @@ class SerialArmPartition(Partition):
     armature : array_like, optional
         Rotor inertia per joint the designer knows of (kg·m²); A does not model it, the sampled-data gain check
         adds it to the nominal inertia. Zero by default.
+    gravity : bool
+        Whether A carries the gravity torque ``g(q)`` (True). False for a robot that compensates gravity itself
+        (a Franka arm in torque control): the regressor is then built with gravity switched off.
     """
 
     kernel_bounds = staticmethod(serial_bounds)
@@ -128,18 +131,21 @@ class SerialArmPartition(Partition):
 
     def __init__(self, model: pin.Model, *, surface: SlidingSurface, disturbance_bounds, lambda_max=None,
                  safety: float = 1.2, friction: bool = True, samples: int = 200, seed: int = 0,
-                 armature=0.0) -> None:
+                 armature=0.0, gravity: bool = True) -> None:
         if surface.order != 2:
             raise InvalidParameterError(f"a serial arm is second order; the surface has order {surface.order}")
         self.model = model
         self.surface = surface
-        self.name = f"serial_{model.name}"
+        self.gravity = bool(gravity)
+        self.name = f"serial_{model.name}" + ("" if self.gravity else "_nogravity")
         self.n_channels = n = model.nv
         self.friction = friction
         self._data = model.createData()
         self._zero = pin.Model(model)
         self._zero.gravity = pin.Motion.Zero()
         self._zero_data = self._zero.createData()
+        self._dynamics = model if self.gravity else self._zero  # the model of the Y(q, q̇, π) columns
+        self._dynamics_data = self._dynamics.createData()
         bounds = np.broadcast_to(finite_array("disturbance_bounds", disturbance_bounds), (n,))
         if np.any(bounds < 0):
             raise InvalidParameterError(f"disturbance_bounds must be >= 0, got {bounds}")
@@ -160,7 +166,7 @@ class SerialArmPartition(Partition):
             q = rng.uniform(low, high)
             inertial.append(pin.computeJointTorqueRegressor(self._zero, self._zero_data, q, np.zeros(n),
                                                             rng.normal(size=n)).copy())
-            full.append(pin.computeJointTorqueRegressor(model, self._data, q, rng.normal(size=n),
+            full.append(pin.computeJointTorqueRegressor(self._dynamics, self._dynamics_data, q, rng.normal(size=n),
                                                         rng.normal(size=n)).copy())
         self.inertial_base = base_parameters(np.vstack(inertial))
         self.full_base = base_parameters(np.vstack(full))
@@ -195,7 +201,7 @@ class SerialArmPartition(Partition):
             np.take(pin.computeJointTorqueRegressor(model, data, q, zero, self._unit[j]), columns, axis=1,
                     out=a[:, block])
         c1 = self.surface.coefficients[0]
-        y = pin.computeJointTorqueRegressor(self.model, self._data, q, qdot, -c1 * qdot)
+        y = pin.computeJointTorqueRegressor(self._dynamics, self._dynamics_data, q, qdot, -c1 * qdot)
         np.take(y, self.full_base.columns, axis=1, out=a[:, self._full])
         if self.friction:
             a[:, self._full.stop:] = 0.0

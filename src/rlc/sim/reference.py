@@ -49,7 +49,9 @@ def reference_period(
         t = t0 + k * ts
         logs.x[k] = x
         measure(k, t, x, sensed.params, sensed.state, y)
-        command = controller.step(t, y, reference[k])
+        command = controller.step(t, y, reference[k], sample=k)
+        if controller.fault is not None:
+            return STATUS_INPUT, k
         logs.sigma[k] = controller.last_sigma
         if not np.all(np.abs(command) <= options.input_limit):
             return STATUS_INPUT, k

@@ -1,0 +1,180 @@
+"""What an online controller must refuse before it drives a motor, and what it commands instead.
+
+:class:`SafetyLimits` are the bounds a hardware loop configures: the measured state's box, the largest tracking
+error and |σ| it accepts, the output clip and rate limit per channel, and the deadline between two samples. A
+sample that violates any of them puts the controller into a latched :class:`Fault`: from then on it commands the
+safe input (zero, or damping ``−D ẋ_1`` on the velocity), reached through the rate limit, and it does not touch the
+learning memory again until the fault is cleared. The way down is a ramp: each channel moves towards the safe
+input by ``max(|u_fault|, |u_safe|) T_s / ramp_time`` per sample, never faster than the rate limit, so a torque
+of ``u`` reaches zero within ``max(ramp_time, |u| / rate)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlc.errors import InvalidParameterError, ShapeError
+
+
+def _channels(name: str, value: float | tuple[float, ...] | None, n: int, *, positive: bool = True) -> np.ndarray:
+    """A per-channel bound as an array (n,): one value for all, one each, or ``inf`` (None)."""
+    if value is None:
+        return np.full(n, np.inf)
+    values = np.atleast_1d(np.asarray(value, dtype=float))
+    if values.ndim != 1 or values.size not in (1, n):
+        raise ShapeError(f"{name} needs 1 or {n} entries (one per channel), got {values.size}")
+    values = np.broadcast_to(values, (n,)).copy()
+    if np.any(np.isnan(values)) or (positive and np.any(values <= 0.0)) or np.any(values < 0.0):
+        raise InvalidParameterError(f"{name} must be {'> 0' if positive else '>= 0'} (inf for none), got {values}")
+    return values
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Bounds of a hardware loop (all optional; None: unbounded).
+
+    Attributes
+    ----------
+    torque : float or tuple of float
+        The output is clipped to ``±torque`` per channel, in the input's unit.
+    rate : float or tuple of float
+        Largest change of the output per second, per channel (``|Δu| ≤ rate T_s``).
+    error : float
+        Largest tracking error ``|x_1,d − y_1|`` accepted on any channel, in the output's unit.
+    sigma : float
+        Largest ``|σ_j|`` accepted.
+    state_low, state_high : tuple of float
+        The box of the measured state (m n,), e.g. joint and velocity limits.
+    deadline : float
+        Largest time between two samples on the caller's clock, in sampling periods (1.5: one missed sample
+        faults; ``inf``: none).
+    ramp_time : float
+        Time in which the faulted output ramps to the safe input (unless the rate limit is slower), s.
+    fault_command : {"zero", "damping"}
+        What a faulted controller commands.
+    damping : float or tuple of float
+        ``D`` of ``u = −D ẋ_1`` in the damping fault command, per channel (input unit per velocity unit).
+    """
+
+    torque: float | tuple[float, ...] | None = None
+    rate: float | tuple[float, ...] | None = None
+    error: float | None = None
+    sigma: float | None = None
+    state_low: tuple[float, ...] | None = None
+    state_high: tuple[float, ...] | None = None
+    deadline: float = 1.5
+    ramp_time: float = 0.04
+    fault_command: str = "zero"
+    damping: float | tuple[float, ...] = 0.0
+
+    def __post_init__(self) -> None:
+        if self.fault_command not in ("zero", "damping"):
+            raise InvalidParameterError(f"fault_command must be 'zero' or 'damping', got {self.fault_command!r}")
+        if not (np.isfinite(self.deadline) and self.deadline > 1.0) and self.deadline != np.inf:
+            raise InvalidParameterError(f"deadline must be > 1 sampling period (inf: none), got {self.deadline}")
+        if not (np.isfinite(self.ramp_time) and self.ramp_time > 0.0):
+            raise InvalidParameterError(f"ramp_time must be a positive number of seconds, got {self.ramp_time}")
+        for name in ("error", "sigma"):
+            value = getattr(self, name)
+            if value is not None and not (value > 0.0):
+                raise InvalidParameterError(f"{name} must be > 0, got {value}")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """Why a controller stopped learning and commands its safe input.
+
+    Attributes
+    ----------
+    reason : str
+    time : float
+        The time of the offending sample, s.
+    sample : int
+        Its index within the period.
+    """
+
+    reason: str
+    time: float
+    sample: int
+
+    def __str__(self) -> str:
+        return f"{self.reason} (t = {self.time:.4f} s, sample {self.sample})"
+
+
+class Guard:
+    """The bounds of one controller, resolved to arrays for its ``n`` channels and state of ``m n`` entries."""
+
+    def __init__(self, limits: SafetyLimits, *, n_channels: int, state_dim: int, sample_period: float,
+                 output_limit: np.ndarray | None = None) -> None:
+        self.limits = limits
+        self.torque = _channels("torque", limits.torque, n_channels)
+        if output_limit is not None:
+            self.torque = np.minimum(self.torque, output_limit)
+        self.rate_step = _channels("rate", limits.rate, n_channels) * sample_period
+        self.damping = _channels("damping", limits.damping, n_channels, positive=False)
+        self.low = np.full(state_dim, -np.inf) if limits.state_low is None else np.asarray(limits.state_low, float)
+        self.high = np.full(state_dim, np.inf) if limits.state_high is None else np.asarray(limits.state_high, float)
+        if self.low.shape != (state_dim,) or self.high.shape != (state_dim,):
+            raise ShapeError(f"state_low and state_high need {state_dim} entries, got {self.low.shape} and "
+                             f"{self.high.shape}")
+        if np.any(self.low >= self.high):
+            raise InvalidParameterError("state_low must be below state_high")
+        self.n = n_channels
+        self.sample_period = sample_period
+        self.last_output = np.zeros(n_channels)
+        self._ramp_from = np.zeros(n_channels)
+        self._ramp_samples = max(1, math.floor(limits.ramp_time / sample_period + 1e-9))
+
+    def measurement_fault(self, y: np.ndarray) -> str | None:
+        """Why the measurement ``y`` is refused, or None."""
+        if not np.all(np.isfinite(y)):
+            return f"the measured state is not finite: {np.array2string(y, precision=4)}"
+        outside = np.flatnonzero((y < self.low) | (y > self.high))
+        if outside.size:
+            j = int(outside[0])
+            return f"the measured state's entry {j} = {y[j]:.4g} is outside [{self.low[j]:.4g}, {self.high[j]:.4g}]"
+        return None
+
+    def tracking_fault(self, error: np.ndarray, sigma: np.ndarray) -> str | None:
+        """Why a sample's tracking error (n,) or σ (n,) is refused, or None."""
+        limits = self.limits
+        if limits.error is not None and np.max(np.abs(error)) > limits.error:
+            j = int(np.argmax(np.abs(error)))
+            return f"tracking error {error[j]:.4g} on channel {j} exceeds the bound {limits.error:g}"
+        if limits.sigma is not None and np.max(np.abs(sigma)) > limits.sigma:
+            j = int(np.argmax(np.abs(sigma)))
+            return f"|σ| = {abs(sigma[j]):.4g} on channel {j} exceeds the bound {limits.sigma:g}"
+        return None
+
+    def safe_command(self, y: np.ndarray | None) -> np.ndarray:
+        """The input a faulted controller aims for (before the ramp): zero, or damping on a finite velocity."""
+        n = self.n
+        if self.limits.fault_command == "damping" and y is not None and y.shape[0] >= 2 * n \
+                and np.all(np.isfinite(y[n:2 * n])):
+            return -self.damping * y[n:2 * n]
+        return np.zeros(n)
+
+    def start_ramp(self) -> None:
+        """Remember the output at the fault: the ramp's speed is set by it."""
+        self._ramp_from = np.abs(self.last_output)
+
+    def ramp_output(self, target: np.ndarray) -> np.ndarray:
+        """One sample of the ramp from the last output towards ``target`` (clipped to the output limit)."""
+        previous = self.last_output
+        target = np.clip(target, -self.torque, self.torque)
+        speed = np.maximum(self._ramp_from, np.abs(target)) * (1.0 + 1e-9) / self._ramp_samples
+        step = np.minimum(speed, self.rate_step)
+        u = previous + np.clip(target - previous, -step, step)
+        self.last_output = u
+        return u.copy()
+
+    def shape_output(self, u: np.ndarray) -> np.ndarray:
+        """``u`` clipped per channel and rate-limited against the last output; remembered as the last output."""
+        previous = self.last_output
+        u = np.clip(u, -self.torque, self.torque)
+        u = np.clip(u, previous - self.rate_step, previous + self.rate_step)
+        self.last_output = u
+        return u.copy()
