@@ -17,6 +17,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from rlc import __version__
+from rlc.cli_robot import memory_app, robot_app
 from rlc.errors import RLCError
 from rlc.experiments.schema import ConfigError, load
 
@@ -24,6 +25,8 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
                   help="Robust learning control (Xu, Viswanathan & Qu 2000): run experiments, plot results.")
 config_app = typer.Typer(add_completion=False, no_args_is_help=True, help="Show or check experiment configs.")
 app.add_typer(config_app, name="config")
+app.add_typer(robot_app, name="robot")
+app.add_typer(memory_app, name="memory")
 console = Console(stderr=True)
 
 EXIT_DIVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130

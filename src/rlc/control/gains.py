@@ -41,7 +41,10 @@ import numpy as np
 from rlc.partitions.base import Partition
 
 AUTO_LEARNING_SHARE = 0.5
-"""``gain_scaling = "auto"`` puts the stiffest learning mode at this share of its limit (0.5: deadbeat)..."""
+"""``gain_scaling = "auto"`` puts the stiffest learning mode at this share of its limit (0.5: deadbeat), times
+``(delay_factor(d) / 2)²`` with ``d`` samples of known loop delay (¼ for d = 1, 0.095 for d = 2). The factor is
+measured, not derived: on the simulated Franka FR3 (two samples of delay) the plain share diverged in the 13th
+period and the linear factor in the 14th; the squared one learned 21× in 20 periods and 37× in 30..."""
 AUTO_FEEDBACK_SHARE = 0.8
 """... unless the feedback limit, at this share, is lower."""
 SPREAD = 10.0
@@ -171,6 +174,7 @@ def analyse(partition: Partition, reference: np.ndarray, *, sample_period: float
     fb_limit = _largest(lambda fb: peak(feedback(beta_ff, gram, fb)) < feedback_limit) \
         if peak(feedback(beta_ff, gram, 0.0)) < feedback_limit else -1.0
     alone = sample_period * peak(feedback(0.0, gram, beta_fb)) / delay_factor(delay)
-    auto_scale = min(AUTO_LEARNING_SHARE * limits["auto"][0], AUTO_FEEDBACK_SHARE * limits["auto"][1])
+    auto_scale = min(AUTO_LEARNING_SHARE * (delay_factor(delay) / 2.0) ** 2 * limits["auto"][0],
+                     AUTO_FEEDBACK_SHARE * limits["auto"][1])
     minimum = float(np.min(np.linalg.eigvalsh(np.array(inertias))))
     return GainAnalysis(float(sample_period), learning, fed, fb_limit, alone, auto_scale * shape, minimum)

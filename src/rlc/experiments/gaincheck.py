@@ -13,6 +13,7 @@ import numpy as np
 
 from rlc.control.rlc import RLCGains
 from rlc.experiments.build import CaseSetup
+from rlc.partitions.base import Partition
 from rlc.trajectory import reference_samples
 
 
@@ -26,17 +27,23 @@ class GainCheck:
 
 def check_case(name: str, setup: CaseSetup) -> GainCheck:
     """The gain check of case ``name``."""
-    law = setup.controller
-    if not isinstance(law, RLCGains) or law.is_pd:
-        return GainCheck(f"{name}: no sampled-data gain check for this law", ())
     ts = setup.options.sample_period
     reference = reference_samples(setup.trajectory, np.arange(setup.n_samples + 1) * ts, setup.plant.order)
-    delay = loop_delay(setup)
-    analysis = law.gain_analysis(setup.partition, reference, sample_period=ts, delay=delay)
+    return check_law(name, f"cases.{name}.controller", setup.controller, setup.partition, reference,
+                     sample_period=ts, delay=loop_delay(setup))
+
+
+def check_law(name: str, key: str, law: object, partition: Partition, reference: np.ndarray, *,
+              sample_period: float, delay: float) -> GainCheck:
+    """The gain check of a law on a task: ``reference`` (N + 1, (m + 1) n) sampled every ``sample_period`` s,
+    ``delay`` samples of loop delay; warnings name the config ``key`` of the controller."""
+    ts = sample_period
+    if not isinstance(law, RLCGains) or law.is_pd:
+        return GainCheck(f"{name}: no sampled-data gain check for this law", ())
+    analysis = law.gain_analysis(partition, reference, sample_period=ts, delay=delay)
     if analysis is None:
         return GainCheck(f"{name}: no sampled-data gain check (the partition knows no nominal inertia)", ())
     limit = analysis.feedback_limit if law.learning_law == "none" else analysis.beta_ff_limit()
-    key = f"cases.{name}.controller"
     warnings = []
     delayed = f" with {delay:.2g} samples of delay" if delay else ""
     if analysis.feedback_alone >= 1.0:
