@@ -1,7 +1,8 @@
 """Per-sample cost of the Panda loop on MuJoCo, with its parts, against the bare ``mj_step`` in the same run.
 
 Parts, in microseconds per 1 ms sample: the partition's ``A(x̄)`` (n + 1 Pinocchio regressor calls and the base
-parameter selection), the controller step (``OnlineController.step``: σ, A, bounds and the compiled RLC law),
+parameter selection; ``partition_over_bare_regressor_calls`` is its ratio to n + 1 bare
+``computeJointTorqueRegressor`` calls timed in the same run, target ≤ 2), the controller step (``OnlineController.step``: σ, A, bounds and the compiled RLC law),
 the plant (``MuJoCoArm.advance``: two MuJoCo sub-steps with the held input) and the whole loop as
 ``simulate`` runs it (with its logging), for RLC (``panda_rlc_loop_us``) and for PD feedback with the same gains
 (``panda_pd_loop_us``: the PD law needs no regressor, so the loop computes none). Written into
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from rlc import OnlineController, simulate
 from rlc.atomic import write_text
@@ -63,6 +65,9 @@ def main() -> None:
                                                               substeps=setup.options.substeps)),
         "bare_mj_step_us": per_call_us(lambda: mujoco.mj_step(plant.mj_model, plant.mj_data)),
     }
+    model, data = partition.model, partition.model.createData()
+    q, qdot = x[:n].copy(), x[n:].copy()
+    parts["bare_regressor_us"] = per_call_us(lambda: pin.computeJointTorqueRegressor(model, data, q, qdot, qdot))
     def loop_us(name: str) -> float:
         case_setup = setup if name == "rlc" else build_case(name, experiment.cases[name], seed=0)
         simulate(case_setup.plant, case_setup.partition, case_setup.trajectory, iterations=1,  # compile, load
@@ -81,6 +86,7 @@ def main() -> None:
         "panda_pd_loop_us": pd_us,
         "controller_without_partition_us": parts["controller_step_us"] - parts["partition_us"],
         "loop_over_bare_mj_step": rlc_us / parts["bare_mj_step_us"],
+        "partition_over_bare_regressor_calls": parts["partition_us"] / ((n + 1) * parts["bare_regressor_us"]),
         "substeps": setup.options.substeps,
         "n_learned": partition.n_learned,
         "dof": n,

@@ -172,6 +172,8 @@ class SerialArmPartition(Partition):
         self.full_base = base_parameters(np.vstack(full))
         r_m, r = self.inertial_base.columns.size, self.full_base.columns.size
         self._slices = [slice(j * r_m, (j + 1) * r_m) for j in range(n)]
+        self._stack = np.empty((n, n, 10 * n))   # the per-joint regressors of the M(q) columns
+        self._taken = np.empty((n, n, r_m))      # their base columns, (joint j, row i, column)
         self._full = slice(n * r_m, n * r_m + r)
         self.n_learned = n * r_m + r + (2 * n if friction else 0)
         self._unit = np.eye(n)
@@ -196,10 +198,13 @@ class SerialArmPartition(Partition):
         """Write ``A(x̄)`` (n, p) into ``a`` (Python: calls Pinocchio n + 1 times)."""
         n = self.n_channels
         q, qdot = x[:n], x[n:2 * n]
-        columns, model, data, zero = self.inertial_base.columns, self._zero, self._zero_data, self._zero_velocity
+        model, data, zero, unit, stack = self._zero, self._zero_data, self._zero_velocity, self._unit, self._stack
+        for j in range(n):   # Y₀(q, 0, e_j): one (n, 10 n) regressor per joint, stacked (j, i, column)
+            stack[j] = pin.computeJointTorqueRegressor(model, data, q, zero, unit[j])
+        taken = self._taken
+        np.take(stack, self.inertial_base.columns, axis=2, out=taken)      # base columns of all blocks at once
         for j, block in enumerate(self._slices):
-            np.take(pin.computeJointTorqueRegressor(model, data, q, zero, self._unit[j]), columns, axis=1,
-                    out=a[:, block])
+            a[:, block] = taken[j]
         c1 = self.surface.coefficients[0]
         y = pin.computeJointTorqueRegressor(self._dynamics, self._dynamics_data, q, qdot, -c1 * qdot)
         np.take(y, self.full_base.columns, axis=1, out=a[:, self._full])
