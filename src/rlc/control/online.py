@@ -368,7 +368,7 @@ class OnlineController:
                                     f"(limit {self.safety.deadline * self.sample_period * 1e3:.3g} ms)", t, sample,
                                     y)
         reason = self._guard.measurement_fault(y)
-        if reason is None and not np.all(np.isfinite(reference)):
+        if reason is None and not self._guard.finite(reference):
             reason = "the reference is not finite"
         if reason is None and (self._check_error or self._check_sigma):
             n = self.partition.n_channels
@@ -387,7 +387,7 @@ class OnlineController:
                    self.state, self._sigma, u)
         self._last = absolute
         self._last_in_period = sample
-        if not np.all(np.isfinite(u)):
+        if not self._guard.finite(u):
             return self._refuse("the law's command is not finite", t, sample, y)
         return self._guard.shape_output(u)
 
@@ -446,7 +446,7 @@ class OnlineController:
             y_end = self._measurement(y_end)
             reference_end = self._reference_at(self.n_samples, reference_end)
             reason = self._guard.measurement_fault(y_end)
-            if reason is None and not np.all(np.isfinite(reference_end)):
+            if reason is None and not self._guard.finite(reference_end):
                 reason = "the reference is not finite"
             if reason is not None:
                 self.trip(reason, time_s=t, sample=self.n_samples)
@@ -470,7 +470,7 @@ class OnlineController:
         y = np.ascontiguousarray(y, dtype=np.float64)
         if y.shape != (self._state_dim,):
             raise ShapeError(f"the measured state must have shape ({self._state_dim},), got {y.shape}")
-        return y
+        return y if y.flags.writeable else y.copy()   # the kernels are called for one array type
 
     def _reference_at(self, k: int, reference: np.ndarray | None) -> np.ndarray:
         if reference is not None:
@@ -478,7 +478,7 @@ class OnlineController:
             if reference.shape != (self._reference_length,):
                 raise ShapeError(f"the reference must have shape ({self._reference_length},) "
                                  f"([x̄_d, x_d^(m)]), got {reference.shape}")
-            return reference
+            return reference if reference.flags.writeable else reference.copy()
         if self.reference is None:
             raise InvalidParameterError("no trajectory was given to the controller: pass the reference")
         return self.reference[k]

@@ -14,9 +14,40 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from rlc.errors import InvalidParameterError, ShapeError
+from rlc.kernels import FixedSignature
+
+
+@nb.njit(cache=True)
+def first_refused(y, low, high):  # pragma: no cover - compiled
+    """Index of the first entry of ``y`` that is not finite or outside ``[low, high]``, or −1."""
+    for i in range(y.shape[0]):
+        value = y[i]
+        if not np.isfinite(value) or value < low[i] or value > high[i]:
+            return i
+    return -1
+
+
+@nb.njit(cache=True)
+def all_finite(values):  # pragma: no cover - compiled
+    """Whether every entry of the vector is finite."""
+    for i in range(values.shape[0]):
+        if not np.isfinite(values[i]):
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def clip_and_limit(u, last, limit, step):  # pragma: no cover - compiled
+    """``u`` clipped to ``±limit``, then to ``last ± step``, in place; ``last`` becomes it."""
+    for i in range(u.shape[0]):
+        value = min(max(u[i], -limit[i]), limit[i])
+        value = min(max(value, last[i] - step[i]), last[i] + step[i])
+        u[i] = value
+        last[i] = value
 
 
 def _channels(name: str, value: float | tuple[float, ...] | None, n: int, *, positive: bool = True) -> np.ndarray:
@@ -124,19 +155,25 @@ class Guard:
             raise InvalidParameterError("state_low must be below state_high")
         self.n = n_channels
         self.sample_period = sample_period
+        self._first_refused = FixedSignature(first_refused)
+        self._all_finite = FixedSignature(all_finite)
+        self._clip_and_limit = FixedSignature(clip_and_limit)
         self.last_output = np.zeros(n_channels)
         self._ramp_from = np.zeros(n_channels)
         self._ramp_samples = max(1, math.floor(limits.ramp_time / sample_period + 1e-9))
 
     def measurement_fault(self, y: np.ndarray) -> str | None:
-        """Why the measurement ``y`` is refused, or None."""
-        if not np.all(np.isfinite(y)):
+        """Why the measurement ``y`` (contiguous float64) is refused, or None."""
+        j = self._first_refused(y, self.low, self.high)
+        if j < 0:
+            return None
+        if not np.isfinite(y[j]):
             return f"the measured state is not finite: {np.array2string(y, precision=4)}"
-        outside = np.flatnonzero((y < self.low) | (y > self.high))
-        if outside.size:
-            j = int(outside[0])
-            return f"the measured state's entry {j} = {y[j]:.4g} is outside [{self.low[j]:.4g}, {self.high[j]:.4g}]"
-        return None
+        return f"the measured state's entry {j} = {y[j]:.4g} is outside [{self.low[j]:.4g}, {self.high[j]:.4g}]"
+
+    def finite(self, values: np.ndarray) -> bool:
+        """Whether every entry of the contiguous float64 vector is finite."""
+        return self._all_finite(values)
 
     def tracking_fault(self, error: np.ndarray, sigma: np.ndarray) -> str | None:
         """Why a sample's tracking error (n,) or σ (n,) is refused, or None."""
@@ -172,9 +209,7 @@ class Guard:
         return u.copy()
 
     def shape_output(self, u: np.ndarray) -> np.ndarray:
-        """``u`` clipped per channel and rate-limited against the last output; remembered as the last output."""
-        previous = self.last_output
-        u = np.clip(u, -self.torque, self.torque)
-        u = np.clip(u, previous - self.rate_step, previous + self.rate_step)
-        self.last_output = u
-        return u.copy()
+        """``u`` (n,) clipped per channel and rate-limited against the last output, in place (a contiguous
+        float64 array) and returned; remembered as the last output."""
+        self._clip_and_limit(u, self.last_output, self.torque, self.rate_step)
+        return u
