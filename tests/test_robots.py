@@ -78,12 +78,8 @@ def test_the_same_rlc_controller_gives_the_same_first_iteration_on_every_engine(
         np.testing.assert_allclose(other.u, runs[0].u, rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", sorted(ROBOTS))
-def test_urdf_partition_identity_for_every_shipped_robot(rng, name):
-    """A γ + g = M(κ + π) + C q̇ + g(q) + f_v q̇ + f_c sgn q̇ on random states (g = 0: nothing unmodelled)."""
-    model = load_robot(name)
-    partition = SerialArmPartition(model, surface=SlidingSurface((2.5,)), disturbance_bounds=0.5)
-    plant = PinocchioArm(model, viscous=0.4, coulomb=0.3)
+def _assert_identity(rng, model, partition, expected) -> None:
+    """A γ = expected(q, q̇, κ) on 50 random states (true γ of a plant with viscous 0.4, Coulomb 0.3)."""
     low, high = joint_range(model)
     n = model.nv
     a = np.zeros((n, partition.n_learned))
@@ -92,11 +88,24 @@ def test_urdf_partition_identity_for_every_shipped_robot(rng, name):
         kappa = rng.normal(size=n)
         partition.kernel_regressor(0.0, x, partition.kernel_params(), a)
         gamma = partition.true_gamma(model, kappa[None], viscous=0.4, coulomb=0.3)[0]
-        q, qdot = x[:n], x[n:]
+        value = expected(x[:n], x[n:], kappa)
+        np.testing.assert_allclose(a @ gamma, value, rtol=1e-9, atol=1e-9 * np.abs(value).max())
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_urdf_partition_identity_for_every_shipped_robot(rng, name):
+    """A γ + g = M(κ + π) + C q̇ + g(q) + f_v q̇ + f_c sgn q̇ on random states (g = 0: nothing unmodelled)."""
+    model = load_robot(name)
+    partition = SerialArmPartition(model, surface=SlidingSurface((2.5,)), disturbance_bounds=0.5)
+    plant = PinocchioArm(model, viscous=0.4, coulomb=0.3)
+
+    def expected(q, qdot, kappa):
         mass = pin.crba(model, plant.data, q)
         mass = np.triu(mass) + np.triu(mass, 1).T
-        expected = mass @ (kappa - 2.5 * qdot) + pin.nonLinearEffects(model, plant.data, q, qdot) + plant.friction(qdot)
-        np.testing.assert_allclose(a @ gamma, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+        return mass @ (kappa - 2.5 * qdot) + pin.nonLinearEffects(model, plant.data, q, qdot) + plant.friction(qdot)
+
+    _assert_identity(rng, model, partition, expected)
+    n = model.nv
     full = n * 10 * n + 10 * n + 2 * n
     assert partition.n_learned < full  # base parameters shrink A
 
@@ -112,17 +121,9 @@ def test_a_partition_without_gravity_is_the_identity_of_the_gravity_free_dynamic
     weightless.gravity = pin.Motion.Zero()
     data = weightless.createData()
     plant = PinocchioArm(model, viscous=0.4, coulomb=0.3)
-    low, high = joint_range(model)
-    n = model.nv
-    a = np.zeros((n, partition.n_learned))
-    for _ in range(50):
-        x = np.concatenate([rng.uniform(low, high), rng.normal(size=n)])
-        kappa = rng.normal(size=n)
-        partition.kernel_regressor(0.0, x, partition.kernel_params(), a)
-        gamma = partition.true_gamma(model, kappa[None], viscous=0.4, coulomb=0.3)[0]
-        q, qdot = x[:n], x[n:]
-        expected = pin.rnea(weightless, data, q, qdot, kappa - 2.5 * qdot) + plant.friction(qdot)
-        np.testing.assert_allclose(a @ gamma, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    _assert_identity(rng, model, partition,
+                     lambda q, qdot, kappa: pin.rnea(weightless, data, q, qdot, kappa - 2.5 * qdot)
+                     + plant.friction(qdot))
     assert partition.name == with_gravity.name + "_nogravity"
     assert partition.n_learned <= with_gravity.n_learned
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from rlc.actuation import per_channel
 from rlc.errors import InvalidParameterError, ShapeError
 from rlc.kernels import FixedSignature
 
@@ -48,19 +49,6 @@ def clip_and_limit(u, last, limit, step):  # pragma: no cover - compiled
         value = min(max(value, last[i] - step[i]), last[i] + step[i])
         u[i] = value
         last[i] = value
-
-
-def _channels(name: str, value: float | tuple[float, ...] | None, n: int, *, positive: bool = True) -> np.ndarray:
-    """A per-channel bound as an array (n,): one value for all, one each, or ``inf`` (None)."""
-    if value is None:
-        return np.full(n, np.inf)
-    values = np.atleast_1d(np.asarray(value, dtype=float))
-    if values.ndim != 1 or values.size not in (1, n):
-        raise ShapeError(f"{name} needs 1 or {n} entries (one per channel), got {values.size}")
-    values = np.broadcast_to(values, (n,)).copy()
-    if np.any(np.isnan(values)) or (positive and np.any(values <= 0.0)) or np.any(values < 0.0):
-        raise InvalidParameterError(f"{name} must be {'> 0' if positive else '>= 0'} (inf for none), got {values}")
-    return values
 
 
 @dataclass(frozen=True)
@@ -141,11 +129,14 @@ class Guard:
     def __init__(self, limits: SafetyLimits, *, n_channels: int, state_dim: int, sample_period: float,
                  output_limit: np.ndarray | None = None) -> None:
         self.limits = limits
-        self.torque = _channels("torque", limits.torque, n_channels)
+        self.torque = per_channel("torque", limits.torque, n_channels)
         if output_limit is not None:
             self.torque = np.minimum(self.torque, output_limit)
-        self.rate_step = _channels("rate", limits.rate, n_channels) * sample_period
-        self.damping = _channels("damping", limits.damping, n_channels, positive=False)
+        self.rate_step = per_channel("rate", limits.rate, n_channels) * sample_period
+        self.damping = np.broadcast_to(np.asarray(limits.damping, dtype=float), (n_channels,)).copy() \
+            if np.size(limits.damping) in (1, n_channels) else None
+        if self.damping is None or not np.all(np.isfinite(self.damping) & (self.damping >= 0.0)):
+            raise InvalidParameterError(f"damping needs 1 or {n_channels} finite entries >= 0, got {limits.damping}")
         self.low = np.full(state_dim, -np.inf) if limits.state_low is None else np.asarray(limits.state_low, float)
         self.high = np.full(state_dim, np.inf) if limits.state_high is None else np.asarray(limits.state_high, float)
         if self.low.shape != (state_dim,) or self.high.shape != (state_dim,):
