@@ -28,7 +28,7 @@ from rlc.robots.franka.session import Session, build_partition
 
 EXAMPLE = ROOT / "examples" / "franka.toml"
 HOST = "127.0.0.1"
-RATE_LIMIT = 900.0     # the example's safety.torque_rate, N·m/s (the arm's reflex: 1000)
+RATE_LIMIT = 450.0     # the example's safety.torque_rate, N·m/s (the arm's reflex: 1000)
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """The move to the task's start: a quintic in joint space within the arm's velocity limits.
 
-The arm starts wherever it is, at rest. The learning task starts at ``q_d(0)`` with velocity ``q̇_d(0)`` and
+The arm starts wherever it is (moving or not). The learning task starts at ``q_d(0)`` with velocity ``q̇_d(0)`` and
 acceleration ``q̈_d(0)`` (a periodic task is not at rest at t = 0). The approach is the quintic polynomial per joint
 that meets both ends in position, velocity and acceleration, as slow as ``min_duration`` and slow enough that no
 joint exceeds ``velocity_fraction`` of its limit; a joint PD law in torque tracks it (gravity is the robot's).
@@ -68,18 +68,22 @@ class Approach:
 
 
 def plan(q0: np.ndarray, target: np.ndarray, *, velocity_limit: np.ndarray, velocity_fraction: float,
-         min_duration: float, max_duration: float = 120.0, step: float = 1e-3) -> Approach:
+         min_duration: float, max_duration: float = 120.0, step: float = 1e-3,
+         qdot0: np.ndarray | None = None) -> Approach:
     """The shortest of the durations ``min_duration × 1.25^k`` (rounded up to whole ``step`` s) whose approach keeps
     every joint below ``velocity_fraction × velocity_limit``.
 
     Parameters
     ----------
     q0 : ndarray, shape (n,)
-        Where the arm is (at rest), rad.
+        Where the arm is, rad.
     target : ndarray, shape (3 n,)
         ``[q_d(0), q̇_d(0), q̈_d(0)]`` of the task.
     velocity_limit : ndarray, shape (n,)
         rad/s.
+    qdot0 : ndarray, shape (n,), optional
+        How fast it moves now (at rest if omitted), rad/s: the approach starts from it, so the first torque is
+        small even if the arm still drifts.
 
     Raises
     ------
@@ -87,7 +91,7 @@ def plan(q0: np.ndarray, target: np.ndarray, *, velocity_limit: np.ndarray, velo
         If the task's own start velocity is above the allowed speed, or no approach up to ``max_duration`` fits.
     """
     n = q0.shape[0]
-    start = np.vstack([q0, np.zeros(n), np.zeros(n)])
+    start = np.vstack([q0, np.zeros(n) if qdot0 is None else np.asarray(qdot0, dtype=float), np.zeros(n)])
     end = np.asarray(target, dtype=float).reshape(3, n)
     allowed = velocity_fraction * np.asarray(velocity_limit, dtype=float)
     if np.any(np.abs(end[1]) > allowed):

@@ -335,7 +335,7 @@ class Session:
         try:
             approach = plan(start_state[:n], task.start, velocity_limit=np.asarray(task.limits.velocity),
                             velocity_fraction=config.approach.velocity_fraction,
-                            min_duration=config.approach.min_duration_s)
+                            min_duration=config.approach.min_duration_s, qdot0=start_state[n:])
         except RLCError as error:
             result.status, result.message = "error", f"no approach to the task's start: {error}"
             return
