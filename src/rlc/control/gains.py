@@ -43,8 +43,8 @@ from rlc.partitions.base import Partition
 AUTO_LEARNING_SHARE = 0.5
 """``gain_scaling = "auto"`` puts the stiffest learning mode at this share of its limit (0.5: deadbeat), times
 ``(delay_factor(d) / 2)²`` with ``d`` samples of known loop delay (¼ for d = 1, 0.095 for d = 2). The factor is
-measured, not derived: on the simulated Franka FR3 (two samples of delay) the plain share diverged in the 13th
-period and the linear factor in the 14th; the squared one learned 21× in 20 periods and 37× in 30..."""
+measured, not derived: on the Franka FR3 the plain share diverged after period 10 (MuJoCo, d = 1) and the linear
+factor from period 13 (the simulated robot, d = 2); the squared one learned 18× in 20 periods (docs/franka.md)..."""
 AUTO_FEEDBACK_SHARE = 0.8
 """... unless the feedback limit, at this share, is lower."""
 SPREAD = 10.0
