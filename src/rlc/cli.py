@@ -1,8 +1,9 @@
 """The ``rlc`` command.
 
 ``rlc run [CONFIG] [--out DIR] [--set key=value ...] [--resume DIR]`` runs an experiment (the embedded paper
-experiment without CONFIG); ``rlc plot DIR`` redraws figures and report from saved results; ``rlc config show``
-prints a resolved config; ``rlc config check CONFIG`` validates one. Exit status: 0 success, 1 a run
+experiment without CONFIG); ``rlc sweep CONFIG --out DIR [--workers K | --scheduler ADDRESS] [--resume DIR]`` runs
+a parameter sweep or Monte Carlo study on Dask; ``rlc plot DIR`` redraws figures and report from saved results;
+``rlc config show`` prints a resolved config; ``rlc config check CONFIG`` validates one. Exit status: 0 success, 1 a run
 diverged (its completed iterations are saved), 2 bad input, 130 interrupted (completed iterations saved).
 """
 
@@ -135,22 +136,89 @@ def compare(
     out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>)."),
     assignments: list[str] = typer.Option([], "--set", help="Override a key: --set run.iterations=10"),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    workers: int = typer.Option(None, "--workers", help="Local worker processes (default: one per core; 0: this "
+                                                         "process)."),
+    scheduler: str = typer.Option(None, "--scheduler", help="Run on the Dask cluster at this address "
+                                                             "(tcp://host:port)."),
 ) -> None:
     """Run every controller on every scenario; write comparison.csv, figures/comparison.png and report.md."""
+    from rlc.experiments.casework import run_cases_on_engine
     from rlc.experiments.compare import load_comparison, write_comparison
-    from rlc.experiments.execute import run_cases, validate
+    from rlc.experiments.engine import EngineError, EngineOptions
+    from rlc.experiments.execute import validate
+    from rlc.experiments.progressbar import progress_bar
 
     try:
         comparison = load_comparison(config, overrides=assignments)
-        setups = validate(comparison.config)
+        validate(comparison.config)
+        options = EngineOptions(workers=workers, scheduler=scheduler)
     except (ConfigError, RLCError) as error:
         raise _fail(str(error)) from None
     folder = out if out is not None else Path("runs") / comparison.config.name
-    outcome = _run_with_progress(lambda progress: run_cases(comparison.config, folder, progress=progress,
-                                                            setups=setups), quiet, _units(setups))
+    try:
+        with progress_bar(console, label="cases", quiet=quiet) as update:
+            outcome, _ = run_cases_on_engine(comparison.config, folder, options=options, progress=update,
+                                             notice=_warn)
+    except EngineError as error:
+        raise _fail(str(error)) from None
     write_comparison(folder, comparison)
     console.print(f"comparison in {folder / 'comparison.csv'}, report {folder / 'report.md'}", highlight=False)
     if outcome.interrupted:
+        raise typer.Exit(EXIT_INTERRUPTED)
+
+
+def _warn(message: str) -> None:
+    console.print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
+
+
+@app.command()
+def sweep(
+    config: Path = typer.Argument(..., help="A sweep config: an experiment config with a [sweep] table."),
+    out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>)."),
+    workers: int = typer.Option(None, "--workers", help="Local worker processes (default: one per core; 0: this "
+                                                         "process)."),
+    scheduler: str = typer.Option(None, "--scheduler", help="Run on the Dask cluster at this address "
+                                                             "(tcp://host:port)."),
+    resume: Path = typer.Option(None, "--resume", help="Continue the sweep in this folder: run only the points "
+                                                        "not yet in its table."),
+    assignments: list[str] = typer.Option([], "--set", help="Override a key: --set run.iterations=10"),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
+    """Run every point of a parameter sweep or Monte Carlo study; write points.parquet, points.csv, figures and
+    report.md. Exit 0 when every point is in the table (diverged and failed points included), 130 on Ctrl-C."""
+    from rlc.experiments.engine import EngineError, EngineOptions
+    from rlc.experiments.pointtable import TableWriteError
+    from rlc.experiments.progressbar import progress_bar
+    from rlc.experiments.sweep import run_sweep
+    from rlc.experiments.sweepconfig import load_sweep
+
+    if resume is not None and out is not None and out.resolve() != resume.resolve():
+        raise _fail(f"--resume {resume} continues that folder: drop --out {out} or give the same folder")
+    try:
+        study = load_sweep(config, overrides=assignments)
+        options = EngineOptions(workers=workers, scheduler=scheduler)
+    except (ConfigError, RLCError) as error:
+        raise _fail(str(error)) from None
+    folder = resume if resume is not None else out if out is not None else Path("runs") / study.experiment.name
+    try:
+        with progress_bar(console, label="points", quiet=quiet) as update:
+            outcome = run_sweep(study, folder, options=options, resume=resume is not None, notice=_warn,
+                                progress=lambda done, total, row: update(done, total, row["status"] if row else ""))
+    except (ConfigError, EngineError) as error:
+        raise _fail(str(error)) from None
+    except TableWriteError as error:
+        console.print(f"[bold red]error:[/] {escape(str(error))}; the points written before are kept: continue "
+                      f"with --resume {folder}", highlight=False, soft_wrap=True)
+        raise typer.Exit(EXIT_DIVERGED) from None
+    counts = outcome.counts
+    console.print(f"{outcome.ran} point(s) run" + (f", {outcome.skipped} already in the table" if outcome.skipped
+                                                   else "") +
+                  f": {counts['ok']} ok, {counts['diverged']} diverged, {counts['error']} failed; table "
+                  f"{folder / 'points.parquet'}, report {folder / 'report.md'}", highlight=False, markup=False,
+                  soft_wrap=True)
+    if outcome.interrupted:
+        console.print(f"interrupted: the finished points are kept; continue with --resume {folder}",
+                      highlight=False, markup=False)
         raise typer.Exit(EXIT_INTERRUPTED)
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlc.control.gains import GainAnalysis
 from rlc.control.rlc import RLCGains
 from rlc.experiments.build import CaseSetup
 from rlc.trajectory import reference_samples
@@ -30,12 +31,11 @@ def check_case(name: str, setup: CaseSetup) -> GainCheck:
     if not isinstance(law, RLCGains) or law.is_pd:
         return GainCheck(f"{name}: no sampled-data gain check for this law", ())
     ts = setup.options.sample_period
-    reference = reference_samples(setup.trajectory, np.arange(setup.n_samples + 1) * ts, setup.plant.order)
     delay = loop_delay(setup)
-    analysis = law.gain_analysis(setup.partition, reference, sample_period=ts, delay=delay)
+    analysis = analyse_case(setup)
     if analysis is None:
         return GainCheck(f"{name}: no sampled-data gain check (the partition knows no nominal inertia)", ())
-    limit = analysis.feedback_limit if law.learning_law == "none" else analysis.beta_ff_limit()
+    limit = beta_ff_limit(law, analysis)
     key = f"cases.{name}.controller"
     warnings = []
     delayed = f" with {delay:.2g} samples of delay" if delay else ""
@@ -58,6 +58,31 @@ def check_case(name: str, setup: CaseSetup) -> GainCheck:
             warnings.append(f"{key}.beta_fb = {law.beta_fb:g} exceeds the predicted sampled-data limit "
                             f"{analysis.beta_fb_limit:.3g} at T_s = {ts * 1e3:g} ms")
     return GainCheck(line, tuple(warnings))
+
+
+def analyse_case(setup: CaseSetup) -> GainAnalysis | None:
+    """The gain analysis of an RLC case along its desired trajectory, at its sampling period and loop delay
+    (None for another law, a PD-only law or a partition without a nominal inertia)."""
+    law = setup.controller
+    if not isinstance(law, RLCGains) or law.is_pd:
+        return None
+    ts = setup.options.sample_period
+    reference = reference_samples(setup.trajectory, np.arange(setup.n_samples + 1) * ts, setup.plant.order)
+    return law.gain_analysis(setup.partition, reference, sample_period=ts, delay=loop_delay(setup))
+
+
+def beta_ff_limit(law: RLCGains, analysis: GainAnalysis) -> float:
+    """The predicted largest stable β_ff of a law (its feedback limit when it does not learn)."""
+    return analysis.feedback_limit if law.learning_law == "none" else analysis.beta_ff_limit()
+
+
+def predicted_beta_ff_limit(setup: CaseSetup) -> float | None:
+    """The predicted largest stable ``controller.beta_ff`` of a case with ``Γ = β_ff I`` (None without a check, or
+    with ``gain_scaling = "auto"``, where β_ff does not set Γ)."""
+    analysis = analyse_case(setup)
+    if analysis is None or setup.controller.gain_scaling == "auto":
+        return None
+    return beta_ff_limit(setup.controller, analysis)
 
 
 def loop_delay(setup: CaseSetup) -> float:
