@@ -312,8 +312,8 @@ def _deliver(client, function, payloads, options, on_result, on_failure, notice,
                 if isinstance(error, VersionMismatch) and attempt + 1 < MAX_ATTEMPTS:
                     if error.worker not in refused:
                         refused.add(error.worker)
-                        notice(f"refused worker {error.worker}: it runs rlc {error.version}, this client rlc "
-                               f"{__version__}")
+                        notice(f"refused worker {error.worker} (joined during the run): it runs rlc "
+                               f"{error.version}, this client rlc {__version__}")
                         client.retire_workers([error.worker], close_workers=True)
                     submit(key, attempt + 1)
                     continue
