@@ -18,6 +18,13 @@ from pathlib import Path
 
 DASK = str(Path(sys.executable).with_name("dask"))
 ENVIRONMENT = {"DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION": "1.0", "DASK_LOGGING__DISTRIBUTED": "warning"}
+SCHEDULER_WITHOUT_RLC = """
+import sys
+sys.modules["rlc"] = None  # as where rlc is not installed
+from distributed.cli.dask_scheduler import main
+sys.argv = ["dask-scheduler", *sys.argv[1:]]
+main()
+"""
 FAKE_VERSION_WORKER = """
 import sys
 import rlc
@@ -45,9 +52,11 @@ class Cluster:
         self.processes[name] = process
         return process
 
-    def start_scheduler(self, *, timeout_s: float = 30.0) -> str:
-        self._start("scheduler", [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file",
-                                  str(self.file), "--dashboard-address", "127.0.0.1:0", "--idle-timeout", "600"])
+    def start_scheduler(self, *, timeout_s: float = 30.0, without_rlc: bool = False) -> str:
+        """Start the scheduler (``without_rlc``: in a process that cannot import rlc); its address."""
+        command = [sys.executable, "-c", SCHEDULER_WITHOUT_RLC] if without_rlc else [DASK, "scheduler"]
+        self._start("scheduler", [*command, "--host", "127.0.0.1", "--port", "0", "--scheduler-file", str(self.file),
+                                  "--dashboard-address", "127.0.0.1:0", "--idle-timeout", "600"])
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.file.exists():
@@ -99,3 +108,10 @@ class Cluster:
                 except ProcessLookupError:
                     pass
                 process.wait(timeout=10)
+
+
+def die_or_square(value: int) -> int:
+    """A task for the engine: the square of ``value``, or, for a negative one, the death of its worker process."""
+    if value < 0:
+        os._exit(1)
+    return value * value

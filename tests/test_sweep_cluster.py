@@ -19,8 +19,8 @@ from pathlib import Path
 import psutil
 import pytest
 
-from daskcluster import Cluster
-from rlc.experiments.engine import EngineOptions
+from daskcluster import Cluster, die_or_square
+from rlc.experiments.engine import ALLOWED_FAILURES, EngineError, EngineOptions, run_tasks
 from rlc.experiments.pointtable import load_rows, read_table
 from rlc.experiments.sweep import run_sweep
 from rlc.experiments.sweepconfig import resolve_sweep
@@ -173,6 +173,46 @@ def test_a_worker_that_joins_later_with_another_version_is_refused_and_its_point
     assert len(rows) == 24 and {r["status"] for r in rows} == {"ok"}
     assert len((out / "points.jsonl").read_text().splitlines()) == 24
     late.wait(timeout=30)
+
+
+@pytest.fixture
+def lone_scheduler(tmp_path):
+    """A scheduler with no worker (and one that cannot import rlc), stopped at the end."""
+    started = []
+
+    def start(*, without_rlc: bool = False) -> str:
+        processes = Cluster(tmp_path / f"lone{len(started)}")
+        processes.folder.mkdir()
+        started.append(processes)
+        return processes.start_scheduler(without_rlc=without_rlc)
+
+    yield start
+    for processes in started:
+        processes.stop()
+
+
+def test_a_scheduler_without_workers_or_without_rlc_stops_the_sweep_before_it_runs(lone_scheduler, tmp_path):
+    study = resolve_sweep(tomllib.loads(DETERMINISTIC))
+    address = lone_scheduler()
+    with pytest.raises(EngineError, match=f"no worker joined the scheduler at {address} within 2 s"):
+        run_sweep(study, tmp_path / "a", options=EngineOptions(scheduler=address, no_worker_timeout_s=2.0))
+    config = tmp_path / "deterministic.toml"
+    config.write_text(DETERMINISTIC)
+    address = lone_scheduler(without_rlc=True)
+    process = sweep_command(config, tmp_path / "b", "--scheduler", address)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 2, stderr
+    message = " ".join(stderr.split())
+    assert f"the scheduler at {address} cannot run rlc's tasks" in message and "Traceback" not in stderr
+    assert not (tmp_path / "b" / "points.jsonl").exists()
+
+
+def test_a_point_whose_worker_dies_every_time_is_recorded_as_failed_and_the_others_finish():
+    delivered, failed = {}, {}
+    run_tasks(die_or_square, {"a": 3, "poison": -1, "b": 4}, options=EngineOptions(workers=2),
+              on_result=delivered.__setitem__, on_failure=failed.__setitem__)
+    assert delivered == {"a": 9, "b": 16}
+    assert list(failed) == ["poison"] and f"died {ALLOWED_FAILURES + 1} times" in failed["poison"]
 
 
 def _children(pid: int) -> list[psutil.Process]:

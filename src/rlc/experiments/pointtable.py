@@ -225,10 +225,10 @@ def _text(value: Any) -> str:
     return str(value)
 
 
-def read_table(folder: Path) -> list[dict[str, Any]]:
+def read_table(folder: str | Path) -> list[dict[str, Any]]:
     """``points.parquet`` of a sweep folder as rows (opened once, so a concurrent rewrite cannot mix two)."""
     import pyarrow.parquet as pq
 
-    with open(folder / PARQUET, "rb") as stream:
+    with open(Path(folder) / PARQUET, "rb") as stream:
         return pq.read_table(stream).to_pylist()
 
