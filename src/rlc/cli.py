@@ -161,6 +161,9 @@ def compare(
                                              notice=_warn)
     except EngineError as error:
         raise _fail(str(error)) from None
+    for name, status in outcome.statuses.items():
+        if status == "error":
+            _warn(next(message for message in outcome.messages if message.startswith(f"{name}: ")))
     write_comparison(folder, comparison)
     console.print(f"comparison in {folder / 'comparison.csv'}, report {folder / 'report.md'}", highlight=False)
     if outcome.interrupted:

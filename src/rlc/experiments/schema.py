@@ -626,6 +626,18 @@ def parse_value(text: str) -> Any:
         return text
 
 
+def set_key(table: dict[str, Any], path: str, value: Any) -> None:
+    """Set the dotted key ``path`` of a raw config dict to ``value``, creating the tables on the way."""
+    parts = path.split(".")
+    node = table
+    for part in parts[:-1]:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ConfigError(path, f"{part!r} is a value, not a table")
+        node = child
+    node[parts[-1]] = value
+
+
 def apply_overrides(raw: dict[str, Any], assignments: list[str]) -> dict[str, Any]:
     """Apply ``key.path=value`` assignments to a raw config dict (before validation)."""
     data = copy.deepcopy(raw)
@@ -633,14 +645,7 @@ def apply_overrides(raw: dict[str, Any], assignments: list[str]) -> dict[str, An
         name, sep, value = assignment.partition("=")
         if not sep or not name.strip():
             raise ConfigError("--set", f"expected key.path=value, got {assignment!r}")
-        parts = name.strip().split(".")
-        node = data
-        for part in parts[:-1]:
-            child = node.setdefault(part, {})
-            if not isinstance(child, dict):
-                raise ConfigError(name, f"{part!r} is a value, not a table")
-            node = child
-        node[parts[-1]] = parse_value(value.strip())
+        set_key(data, name.strip(), parse_value(value.strip()))
     return data
 
 

@@ -34,7 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from rlc.experiments.build import build_case
 from rlc.experiments.schema import (CaseConfig, ConfigError, ExperimentConfig, _suggest, apply_overrides, read_toml,
-                                   resolve)
+                                   resolve, set_key)
 
 KEEP_LEVELS = ("summary", "metrics", "all")
 Scalar = Union[bool, int, float, str]
@@ -48,18 +48,23 @@ class _Distribution(_Strict):
     also: tuple[str, ...] = Field((), description="further key paths set to the same draw")
 
 
-class Uniform(_Distribution):
-    """Uniform on ``[low, high)``."""
+class _Interval(_Distribution):
+    """A distribution on ``[low, high)``."""
 
-    distribution: Literal["uniform"]
     low: float = Field(allow_inf_nan=False)
     high: float = Field(allow_inf_nan=False)
 
     @model_validator(mode="after")
-    def _ordered(self) -> "Uniform":
+    def _ordered(self) -> "_Interval":
         if not self.low < self.high:
             raise ValueError(f"needs low < high, got low = {self.low:g}, high = {self.high:g}")
         return self
+
+
+class Uniform(_Interval):
+    """Uniform on ``[low, high)``."""
+
+    distribution: Literal["uniform"]
 
     def draw(self, rng: np.random.Generator) -> float:
         return float(rng.uniform(self.low, self.high))
@@ -76,18 +81,12 @@ class Normal(_Distribution):
         return float(rng.normal(self.mean, self.std))
 
 
-class LogUniform(_Distribution):
+class LogUniform(_Interval):
     """``exp`` of a uniform draw on ``[log low, log high)``: every decade equally likely."""
 
     distribution: Literal["log-uniform"]
     low: float = Field(gt=0.0, allow_inf_nan=False)
     high: float = Field(gt=0.0, allow_inf_nan=False)
-
-    @model_validator(mode="after")
-    def _ordered(self) -> "LogUniform":
-        if not self.low < self.high:
-            raise ValueError(f"needs low < high, got low = {self.low:g}, high = {self.high:g}")
-        return self
 
     def draw(self, rng: np.random.Generator) -> float:
         return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
@@ -257,17 +256,6 @@ def _section_error(error: ValidationError) -> ConfigError:
     return ConfigError(path, reason)
 
 
-def _set(table: dict[str, Any], path: str, value: Any) -> None:
-    parts = path.split(".")
-    node = table
-    for part in parts[:-1]:
-        child = node.setdefault(part, {})
-        if not isinstance(child, dict):
-            raise ConfigError(path, f"{part!r} is a value, not a table")
-        node = child
-    node[parts[-1]] = copy.deepcopy(value)
-
-
 def _points(section: SweepSection) -> list[dict[str, Scalar]]:
     """Every point's values: the grid's combinations (in key order), each with ``samples`` draws."""
     combinations = [dict(zip(section.grid, combo)) for combo in itertools.product(*section.grid.values())] \
@@ -339,7 +327,7 @@ def resolve_sweep(raw: dict[str, Any], *, build: bool = True) -> Sweep:
         overrides = template.overrides(point)
         override = copy.deepcopy(case_raw)
         for path, value in overrides.items():
-            _set(override, path, value)
+            set_key(override, path, copy.deepcopy(value))
         try:
             case = resolve({**top, "cases": {case_name: override}}).cases[case_name]
             if build:
