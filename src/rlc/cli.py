@@ -209,6 +209,10 @@ def sweep(
                                 progress=lambda done, total, row: update(done, total, row["status"] if row else ""))
     except (ConfigError, EngineError) as error:
         raise _fail(str(error)) from None
+    except KeyboardInterrupt:  # a second Ctrl-C, while the figures were drawn: the table is saved already
+        console.print(f"interrupted: the finished points are kept; continue with --resume {folder}",
+                      highlight=False, markup=False)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     except TableWriteError as error:
         console.print(f"[bold red]error:[/] {escape(str(error))}; the points written before are kept: continue "
                       f"with --resume {folder}", highlight=False, soft_wrap=True)

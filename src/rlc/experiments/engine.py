@@ -117,11 +117,19 @@ def worker_version() -> str:
     return __version__
 
 
-def guarded(function: Callable[[Any], Any], payload: Any, expected: str) -> Any:
+@dataclass(frozen=True)
+class Delivered:
+    """A task's value, wrapped: what a finished task returns, told apart from an error or a cancellation without
+    asking the future (whose status a later worker death can change)."""
+
+    value: Any
+
+
+def guarded(function: Callable[[Any], Any], payload: Any, expected: str) -> Delivered:
     """``function(payload)`` after checking that this worker runs rlc ``expected``."""
     if __version__ != expected:
         raise VersionMismatch(worker_address(), __version__, expected)
-    return function(payload)
+    return Delivered(function(payload))
 
 
 def run_tasks(function: Callable[[Any], Any], payloads: Mapping[str, Any], *, options: EngineOptions,
@@ -256,16 +264,28 @@ def _run_on_dask(function, payloads, options, on_result, on_failure, prepare, no
             from distributed import Client
 
             client = Client(cluster, set_as_default=False)
+        setup = WorkerSetup(prepare, ignore_interrupt=cluster is not None)
         try:
             workers = _check_versions(client, options, notice)
-            client.register_plugin(WorkerSetup(prepare, ignore_interrupt=cluster is not None))
+            client.register_plugin(setup)
             submitted = time.perf_counter()
             _deliver(client, function, payloads, options, on_result, on_failure, notice, KilledWorker, as_completed)
             return EngineStats(submitted - started, time.perf_counter() - submitted, workers)
         finally:
+            if cluster is None:
+                _forget(client, setup.name)
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+def _forget(client, name: str) -> None:
+    """Unregister this run's worker set-up from a cluster that outlives the run (workers joining later for
+    another client must not warm up this run's case)."""
+    try:
+        client.unregister_worker_plugin(name)
+    except Exception:  # noqa: BLE001 - a closed connection or an unknown plugin: nothing left to undo
+        pass
 
 
 def _deliver(client, function, payloads, options, on_result, on_failure, notice, killed_worker, as_completed):
@@ -300,15 +320,18 @@ def _deliver(client, function, payloads, options, on_result, on_failure, notice,
                 continue
             for future, result in batch:
                 key, attempt, _ = pending.pop(future.key, (None, 0, None))
-                status = future.status
                 del future
                 if key is None or key in delivered:
                     continue
-                if status == "finished":
+                if isinstance(result, Delivered):
                     delivered.add(key)
-                    on_result(key, result)
+                    on_result(key, result.value)
                     continue
-                error = result[1] if status == "error" else result
+                failed = isinstance(result, tuple) and len(result) == 3 and isinstance(result[1], BaseException)
+                error = result[1] if failed else result  # else cancelled: a CancelledError
+                if not failed and attempt + 1 < MAX_ATTEMPTS:
+                    submit(key, attempt + 1)
+                    continue
                 if isinstance(error, VersionMismatch) and attempt + 1 < MAX_ATTEMPTS:
                     if error.worker not in refused:
                         refused.add(error.worker)
@@ -317,7 +340,7 @@ def _deliver(client, function, payloads, options, on_result, on_failure, notice,
                         client.retire_workers([error.worker], close_workers=True)
                     submit(key, attempt + 1)
                     continue
-                if status == "error" and isinstance(error, RuntimeError) and "deserializ" in str(error):
+                if isinstance(error, RuntimeError) and "deserializ" in str(error):
                     raise EngineError(f"the cluster could not read the task ({error}); start the scheduler and "
                                       f"workers where rlc {__version__} is installed")
                 delivered.add(key)
