@@ -11,8 +11,8 @@ Merges into ``benchmarks/results.json`` (the other keys are kept):
   and on a local cluster of two workers (its start-up included: what ``rlc compare`` costs), and their ratio
   ``compare_parallel_speedup``;
 * ``bench_foreign_load_cores`` — the mean CPU other processes used during a run (cores, the largest over the
-  runs): two cores shared with another job cannot show two cores' speed-up, so a value above ~0.2 marks the
-  ratios as measured under load.
+  runs): two cores shared with another job cannot show two cores' speed-up, so each run waits (up to 10 min)
+  for the machine to be quiet, and a value above ~0.2 marks the ratios as measured under load.
 """
 
 from __future__ import annotations
@@ -94,6 +94,17 @@ class ForeignLoad:
         self.cores = max(0.0, (busy - self._busy) - (ours - self._ours)) / elapsed
 
 
+def wait_for_quiet(*, limit_cores: float = 0.2, patience_s: float = 600.0) -> float:
+    """Wait (up to ``patience_s``) until other processes use less than ``limit_cores`` over 2 s; their load then."""
+    deadline = time.monotonic() + patience_s
+    while True:
+        with ForeignLoad() as load:
+            time.sleep(2.0)
+        if load.cores < limit_cores or time.monotonic() > deadline:
+            return load.cores
+        time.sleep(5.0)
+
+
 def sweep_rate(workers: int, folder: Path) -> tuple[float, float]:
     """(points per second, start-up s) of the study on ``workers`` local workers."""
     shutil.rmtree(folder, ignore_errors=True)
@@ -123,6 +134,7 @@ def main() -> None:
         sweep_rate(2, root / "warm")  # compiled caches on disk, the page cache warm
         for _ in range(REPEATS):
             for workers in (1, 2):
+                wait_for_quiet()
                 with ForeignLoad() as load:
                     rate, start = sweep_rate(workers, root / f"sweep{workers}")
                 loads.append(load.cores)
@@ -130,6 +142,7 @@ def main() -> None:
                 starts.append(start)
         for _ in range(2):
             for workers in (0, 2):
+                wait_for_quiet()
                 with ForeignLoad() as load:
                     compare[workers] = min(compare[workers], compare_time(workers, root / f"compare{workers}"))
                 loads.append(load.cores)

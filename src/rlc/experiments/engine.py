@@ -24,6 +24,7 @@ import logging
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -102,7 +103,7 @@ class EngineStats:
 
 def worker_address() -> str:
     """The address of the Dask worker running the caller, or ``local``."""
-    if "distributed" not in __import__("sys").modules:
+    if "distributed" not in sys.modules:
         return "local"
     from distributed import get_worker
 

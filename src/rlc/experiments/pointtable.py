@@ -107,9 +107,6 @@ class PointTable:
     def __contains__(self, point: str) -> bool:
         return point in self.rows
 
-    def __len__(self) -> int:
-        return len(self.rows)
-
     def add(self, row: dict[str, Any]) -> None:
         """Record a finished point: journal it now; rewrite the table when due."""
         row = {column: row.get(column) for column in self.columns}

@@ -36,9 +36,7 @@ from rlc.experiments.gaincheck import predicted_beta_ff_limit
 from rlc.experiments.point import PointResult, PointTask, run_point
 from rlc.experiments.pointtable import JOURNAL, PARQUET, PointTable, load_rows
 from rlc.experiments.schema import ConfigError
-from rlc.experiments.sweepconfig import Sweep
-
-GAIN_KEYS = ("controller.beta_ff", "run.sample_period_s")
+from rlc.experiments.sweepconfig import GAIN_KEYS, Sweep
 
 Progress = Callable[[int, int, dict[str, Any] | None], None]
 """``progress(done, total, row)``: called with ``done = 0`` and no row first, then as each point finishes."""
@@ -208,6 +206,9 @@ def finish(sweep: Sweep, out_dir: Path, rows: list[dict[str, Any]], outcome: Swe
     limits = gain_limits(sweep)
     metric_units = units(sweep)
     figures = plot_sweep(sweep, rows, out_dir / "figures", units=metric_units, limits=limits)
-    return write_sweep_report(sweep, rows, out_dir, figures=figures, limits=limits, outcome=outcome,
-                              where=options.describe(), units=metric_units)
+    where = options.describe()
+    if options.scheduler is not None and outcome.stats is not None:
+        where += f" ({outcome.stats.workers} worker{'s' if outcome.stats.workers != 1 else ''})"
+    return write_sweep_report(sweep, rows, out_dir, figures=figures, limits=limits, outcome=outcome, where=where,
+                              units=metric_units)
 

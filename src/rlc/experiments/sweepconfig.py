@@ -36,7 +36,8 @@ from rlc.experiments.build import build_case
 from rlc.experiments.schema import (CaseConfig, ConfigError, ExperimentConfig, _suggest, apply_overrides, read_toml,
                                    resolve, set_key)
 
-KEEP_LEVELS = ("summary", "metrics", "all")
+GAIN_KEYS = ("run.sample_period_s", "controller.beta_ff")
+"""The grid keys for which the sampled-data gain check predicts a limit, β_ff(T_s): (x, y) of the heat map."""
 Scalar = Union[bool, int, float, str]
 
 

@@ -29,10 +29,7 @@ from pydantic import BaseModel  # noqa: E402
 
 from rlc.atomic import atomic_path  # noqa: E402
 from rlc.experiments.schema import CaseConfig  # noqa: E402
-from rlc.experiments.sweepconfig import Sweep  # noqa: E402
-
-GAIN_AXES = ("run.sample_period_s", "controller.beta_ff")
-"""(x, y) of the heat map when the grid is β_ff × T_s: the predicted limit is then a curve β_ff(T_s)."""
+from rlc.experiments.sweepconfig import GAIN_KEYS, Sweep  # noqa: E402
 
 
 def _save(figure: plt.Figure, path: Path) -> Path:
@@ -201,7 +198,7 @@ def plot_heat_map(sweep: Sweep, rows: list[dict[str, Any]], path: Path, *, units
                   limits: dict[float, float] | None) -> Path:
     """Two grid keys: the final error on a log colour scale, diverged cells marked, the predicted limit drawn."""
     keys = tuple(sweep.section.grid)
-    x_key, y_key = GAIN_AXES if set(keys) == set(GAIN_AXES) else keys
+    x_key, y_key = GAIN_KEYS if set(keys) == set(GAIN_KEYS) else keys
     x_axis = _Axis(x_key, sweep.section.grid[x_key], uniform=True)
     y_axis = _Axis(y_key, sweep.section.grid[y_key], uniform=True)
     cells = _cells(rows, (x_key, y_key))
@@ -227,7 +224,7 @@ def plot_heat_map(sweep: Sweep, rows: list[dict[str, Any]], path: Path, *, units
             light = 0.299 * shade[0] + 0.587 * shade[1] + 0.114 * shade[2] > 0.5
             axis.text(x, y, f"{cell.median:.1e}", ha="center", va="center", fontsize=6.5,
                       color="black" if light else "white")
-    if limits and (x_key, y_key) == GAIN_AXES:
+    if limits and (x_key, y_key) == GAIN_KEYS:
         x = [x_axis.locate(period) for period in limits]
         y = [y_axis.locate(limit) for limit in limits.values()]
         axis.plot(x, y, "w-", linewidth=3.0)
