@@ -6,7 +6,7 @@ Merges into ``benchmarks/results.json`` (the other keys are kept):
   submission to the last delivery (cluster start-up and warm-up excluded; recorded as ``sweep_start_s``), on
   :data:`POINTS` Monte Carlo points of the two-link arm (100 iterations each, about 0.1 s); best of
   :data:`REPEATS`;
-* ``sweep_parallel_ratio`` — their ratio (target ≥ 1.7 on 2 cores);
+* ``sweep_points_per_s_ratio`` — their ratio (target ≥ 1.7 on 2 cores);
 * ``compare_serial_s``, ``compare_parallel_s`` — the shipped comparison's cases run on the engine in this process
   and on a local cluster of two workers (its start-up included: what ``rlc compare`` costs), and their ratio
   ``compare_parallel_speedup``;
@@ -149,7 +149,7 @@ def main() -> None:
     results = {
         "sweep_points_per_s_1_worker": rates[1],
         "sweep_points_per_s_2_workers": rates[2],
-        "sweep_parallel_ratio": rates[2] / rates[1],
+        "sweep_points_per_s_ratio": rates[2] / rates[1],
         "sweep_start_s": min(starts),
         "compare_serial_s": compare[0],
         "compare_parallel_s": compare[2],
