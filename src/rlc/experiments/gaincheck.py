@@ -14,6 +14,7 @@ import numpy as np
 from rlc.control.gains import GainAnalysis
 from rlc.control.rlc import RLCGains
 from rlc.experiments.build import CaseSetup
+from rlc.partitions.base import Partition
 from rlc.trajectory import reference_samples
 
 
@@ -27,16 +28,28 @@ class GainCheck:
 
 def check_case(name: str, setup: CaseSetup) -> GainCheck:
     """The gain check of case ``name``."""
-    law = setup.controller
+    ts = setup.options.sample_period
+    return check_law(name, f"cases.{name}.controller", setup.controller, setup.partition, _reference(setup),
+                     sample_period=ts, delay=loop_delay(setup))
+
+
+def _reference(setup: CaseSetup) -> np.ndarray:
+    """One period's reference of a case, (N + 1, (m + 1) n)."""
+    ts = setup.options.sample_period
+    return reference_samples(setup.trajectory, np.arange(setup.n_samples + 1) * ts, setup.plant.order)
+
+
+def check_law(name: str, key: str, law: object, partition: Partition, reference: np.ndarray, *,
+              sample_period: float, delay: float) -> GainCheck:
+    """The gain check of a law on a task: ``reference`` (N + 1, (m + 1) n) sampled every ``sample_period`` s,
+    ``delay`` samples of loop delay; warnings name the config ``key`` of the controller."""
+    ts = sample_period
     if not isinstance(law, RLCGains) or law.is_pd:
         return GainCheck(f"{name}: no sampled-data gain check for this law", ())
-    ts = setup.options.sample_period
-    delay = loop_delay(setup)
-    analysis = analyse_case(setup)
+    analysis = law.gain_analysis(partition, reference, sample_period=ts, delay=delay)
     if analysis is None:
         return GainCheck(f"{name}: no sampled-data gain check (the partition knows no nominal inertia)", ())
     limit = beta_ff_limit(law, analysis)
-    key = f"cases.{name}.controller"
     warnings = []
     delayed = f" with {delay:.2g} samples of delay" if delay else ""
     if analysis.feedback_alone >= 1.0:
@@ -60,29 +73,21 @@ def check_case(name: str, setup: CaseSetup) -> GainCheck:
     return GainCheck(line, tuple(warnings))
 
 
-def analyse_case(setup: CaseSetup) -> GainAnalysis | None:
-    """The gain analysis of an RLC case along its desired trajectory, at its sampling period and loop delay
-    (None for another law, a PD-only law or a partition without a nominal inertia)."""
-    law = setup.controller
-    if not isinstance(law, RLCGains) or law.is_pd:
-        return None
-    ts = setup.options.sample_period
-    reference = reference_samples(setup.trajectory, np.arange(setup.n_samples + 1) * ts, setup.plant.order)
-    return law.gain_analysis(setup.partition, reference, sample_period=ts, delay=loop_delay(setup))
-
-
 def beta_ff_limit(law: RLCGains, analysis: GainAnalysis) -> float:
     """The predicted largest stable β_ff of a law (its feedback limit when it does not learn)."""
     return analysis.feedback_limit if law.learning_law == "none" else analysis.beta_ff_limit()
 
 
 def predicted_beta_ff_limit(setup: CaseSetup) -> float | None:
-    """The predicted largest stable ``controller.beta_ff`` of a case with ``Γ = β_ff I`` (None without a check, or
-    with ``gain_scaling = "auto"``, where β_ff does not set Γ)."""
-    analysis = analyse_case(setup)
-    if analysis is None or setup.controller.gain_scaling == "auto":
+    """The predicted largest stable ``controller.beta_ff`` of an RLC case with ``Γ = β_ff I``, along its desired
+    trajectory at its sampling period and loop delay (None for another law, a PD-only law, a partition without a
+    nominal inertia, or ``gain_scaling = "auto"``, where β_ff does not set Γ)."""
+    law = setup.controller
+    if not isinstance(law, RLCGains) or law.is_pd or law.gain_scaling == "auto":
         return None
-    return beta_ff_limit(setup.controller, analysis)
+    analysis = law.gain_analysis(setup.partition, _reference(setup), sample_period=setup.options.sample_period,
+                                 delay=loop_delay(setup))
+    return None if analysis is None else beta_ff_limit(law, analysis)
 
 
 def loop_delay(setup: CaseSetup) -> float:
