@@ -289,7 +289,7 @@ def _point_error(error: ConfigError, case_name: str, section: SweepSection, over
     rest = error.path[len(prefix):] if error.path.startswith(prefix) else ""
     for path, value in overrides.items():
         if rest and (rest == path or path.startswith(rest + ".") or rest.startswith(path + ".")):
-            return ConfigError(_owner(section, path), f"value {value!r}: {error.reason}")
+            return ConfigError(_owner(section, path), f"value {value!r}: {error.reason.removeprefix('Value error, ')}")
     shown = ", ".join(f"{k} = {v!r}" for k, v in overrides.items())
     return ConfigError(error.path, f"{error.reason} (at the sweep point {shown})")
 
