@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=..." >&2; exit 2; }
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,robots,franka]'
+	$(BIN)/python -m pip install --quiet -e '.[test,robots,franka,sweep]'
 	touch $(STAMP)
 
 $(SIM_STAMP): tools/franka_sim/requirements.txt tools/franka_sim/prepare_model.py
@@ -38,6 +38,7 @@ test: $(STAMP) $(SIM_STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_loop.py
 	$(BIN)/python benchmarks/bench_panda.py
+	$(BIN)/python benchmarks/bench_sweep.py
 
 clean:
 	rm -rf $(VENV) $(SIM_VENV) runs build src/*.egg-info

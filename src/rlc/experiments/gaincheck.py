@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rlc.control.gains import GainAnalysis
 from rlc.control.rlc import RLCGains
 from rlc.experiments.build import CaseSetup
 from rlc.partitions.base import Partition
@@ -28,9 +29,14 @@ class GainCheck:
 def check_case(name: str, setup: CaseSetup) -> GainCheck:
     """The gain check of case ``name``."""
     ts = setup.options.sample_period
-    reference = reference_samples(setup.trajectory, np.arange(setup.n_samples + 1) * ts, setup.plant.order)
-    return check_law(name, f"cases.{name}.controller", setup.controller, setup.partition, reference,
+    return check_law(name, f"cases.{name}.controller", setup.controller, setup.partition, _reference(setup),
                      sample_period=ts, delay=loop_delay(setup))
+
+
+def _reference(setup: CaseSetup) -> np.ndarray:
+    """One period's reference of a case, (N + 1, (m + 1) n)."""
+    ts = setup.options.sample_period
+    return reference_samples(setup.trajectory, np.arange(setup.n_samples + 1) * ts, setup.plant.order)
 
 
 def check_law(name: str, key: str, law: object, partition: Partition, reference: np.ndarray, *,
@@ -43,7 +49,7 @@ def check_law(name: str, key: str, law: object, partition: Partition, reference:
     analysis = law.gain_analysis(partition, reference, sample_period=ts, delay=delay)
     if analysis is None:
         return GainCheck(f"{name}: no sampled-data gain check (the partition knows no nominal inertia)", ())
-    limit = analysis.feedback_limit if law.learning_law == "none" else analysis.beta_ff_limit()
+    limit = beta_ff_limit(law, analysis)
     warnings = []
     delayed = f" with {delay:.2g} samples of delay" if delay else ""
     if analysis.feedback_alone >= 1.0:
@@ -65,6 +71,23 @@ def check_law(name: str, key: str, law: object, partition: Partition, reference:
             warnings.append(f"{key}.beta_fb = {law.beta_fb:g} exceeds the predicted sampled-data limit "
                             f"{analysis.beta_fb_limit:.3g} at T_s = {ts * 1e3:g} ms")
     return GainCheck(line, tuple(warnings))
+
+
+def beta_ff_limit(law: RLCGains, analysis: GainAnalysis) -> float:
+    """The predicted largest stable β_ff of a law (its feedback limit when it does not learn)."""
+    return analysis.feedback_limit if law.learning_law == "none" else analysis.beta_ff_limit()
+
+
+def predicted_beta_ff_limit(setup: CaseSetup) -> float | None:
+    """The predicted largest stable ``controller.beta_ff`` of an RLC case with ``Γ = β_ff I``, along its desired
+    trajectory at its sampling period and loop delay (None for another law, a PD-only law, a partition without a
+    nominal inertia, or ``gain_scaling = "auto"``, where β_ff does not set Γ)."""
+    law = setup.controller
+    if not isinstance(law, RLCGains) or law.is_pd or law.gain_scaling == "auto":
+        return None
+    analysis = law.gain_analysis(setup.partition, _reference(setup), sample_period=setup.options.sample_period,
+                                 delay=loop_delay(setup))
+    return None if analysis is None else beta_ff_limit(law, analysis)
 
 
 def loop_delay(setup: CaseSetup) -> float:
