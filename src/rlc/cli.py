@@ -1,37 +1,54 @@
 """The ``rlc`` command.
 
-``rlc run [CONFIG] [--out DIR] [--set key=value ...] [--resume DIR]`` runs an experiment (the embedded paper
-experiment without CONFIG); ``rlc plot DIR`` redraws figures and report from saved results; ``rlc config show``
-prints a resolved config; ``rlc config check CONFIG`` validates one. Exit status: 0 success, 1 a run
-diverged (its completed iterations are saved), 2 bad input, 130 interrupted (completed iterations saved).
+``rlc run [CONFIG] [--out DIR] [--set key=value ...] [--resume DIR] [--overwrite] [--figures SET]`` runs an
+experiment (the embedded paper experiment without CONFIG); ``rlc plot DIR`` redraws figures and report from
+saved results; ``rlc compare`` runs the controller comparison; ``rlc config show`` prints a resolved config,
+``rlc config check CONFIG`` validates one, ``rlc config schema`` lists every key. Exit status: 0 success, 1 a run
+diverged (its completed iterations are saved) or its results could not be written (the message names the file
+and says what the output folder holds), 2 bad input, 130 interrupted (completed iterations saved).
+
+Imports are lazy: ``rlc --version`` and ``rlc config ...`` load neither the compiled kernels nor matplotlib.
 """
 
 from __future__ import annotations
 
-import tomllib
+import time
 from pathlib import Path
 
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from rlc import __version__
-from rlc.errors import RLCError
-from rlc.experiments.schema import ConfigError, load
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Robust learning control (Xu, Viswanathan & Qu 2000): run experiments, plot results.")
-config_app = typer.Typer(add_completion=False, no_args_is_help=True, help="Show or check experiment configs.")
+config_app = typer.Typer(add_completion=False, no_args_is_help=True, help="Show, check or list experiment configs.")
 app.add_typer(config_app, name="config")
 console = Console(stderr=True)
 
-EXIT_DIVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
+EXIT_DIVERGED, EXIT_WRITE_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 1, 2, 130
+FIGURES_HELP = "Figures to draw: 'default' (summary and each case's max error), 'all' (also tracking, memory, " \
+               "evaluation) or 'none'."
 
 
-def _fail(message: str) -> typer.Exit:
+def _say(message: str, *, style: str = "") -> None:
+    """One message on stderr, never wrapped inside a path (the terminal wraps long lines itself)."""
+    text = f"[{style}]{escape(message)}[/]" if style else escape(message)
+    console.print(text, highlight=False, soft_wrap=True)
+
+
+def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
     console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
-    return typer.Exit(EXIT_BAD_INPUT)
+    return typer.Exit(code)
+
+
+def _bad_input_errors() -> tuple[type[BaseException], ...]:
+    """The exceptions that mean bad input (exit 2)."""
+    from rlc.errors import RLCError
+    from rlc.experiments.schema import ConfigError
+
+    return ConfigError, RLCError
 
 
 def _version(value: bool) -> None:
@@ -40,11 +57,45 @@ def _version(value: bool) -> None:
         raise typer.Exit(0)
 
 
+@app.callback()
+def main(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+) -> None:
+    """Robust learning control for robot manipulators and a class of nonlinear systems."""
+
+
+def _load(config: Path | None, assignments: list[str]):
+    from rlc.experiments.schema import load
+
+    try:
+        return load(config, overrides=assignments)
+    except _bad_input_errors() as error:
+        raise _fail(str(error)) from None
+
+
+def _validate(experiment):
+    from rlc.experiments.execute import validate
+
+    try:
+        return validate(experiment)
+    except _bad_input_errors() as error:
+        raise _fail(str(error)) from None
+
+
+def _progress_bar(quiet: bool):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("max|e| {task.fields[error]}"), TimeElapsedColumn(),
+                    console=console, disable=quiet, transient=False)
+
+
 def _run_with_progress(work, quiet: bool, units: dict[str, str]):
-    """Run ``work(progress)`` under a progress bar per case (errors in ``units[case]``); bad input exits 2."""
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("max|e| {task.fields[error]}"), TimeElapsedColumn(),
-                  console=console, disable=quiet, transient=False) as bar:
+    """Run ``work(progress, phase)`` under a progress bar per case (errors in ``units[case]``); bad input exits
+    2, a failed write exits 1 naming the file and what the output folder holds."""
+    from rlc.experiments.execute import WriteFailed
+
+    with _progress_bar(quiet) as bar:
         tasks: dict[str, int] = {}
 
         def progress(case: str, done: int, total: int, error: float) -> None:
@@ -55,10 +106,20 @@ def _run_with_progress(work, quiet: bool, units: dict[str, str]):
             if done:
                 bar.update(tasks[case], completed=done, error=f"{error:.2e} {units.get(case, '')}".rstrip())
 
+        def phase(text: str) -> None:
+            bar.stop()
+            _say(f"{text} ...")
+
         try:
-            return work(progress)
-        except (ConfigError, RLCError) as error:
+            return work(progress, phase)
+        except WriteFailed as error:
+            bar.stop()
+            _say(f"error: {error}", style="bold red")
+            raise _fail(error.state, EXIT_WRITE_FAILED) from None
+        except _bad_input_errors() as error:
             raise _fail(str(error)) from None
+        except OSError as error:
+            raise _fail(f"cannot write {error.filename or ''}: {error.strerror or error}", EXIT_WRITE_FAILED) from None
 
 
 def _gain_checks(setups, *, strict: bool, show: bool) -> None:
@@ -68,7 +129,10 @@ def _gain_checks(setups, *, strict: bool, show: bool) -> None:
 
     warned = False
     for name, setup in setups.items():
-        check = check_case(name, setup)
+        try:
+            check = check_case(name, setup)
+        except _bad_input_errors() as error:
+            raise _fail(str(error)) from None
         if show:
             typer.echo(check.line)
         for warning in check.warnings:
@@ -83,47 +147,88 @@ def _units(setups) -> dict[str, str]:
     return {name: setup.plant.signals.error_unit() for name, setup in setups.items()}
 
 
-@app.callback()
-def main(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
-) -> None:
-    """Robust learning control for robot manipulators and a class of nonlinear systems."""
+def _plan(experiment, setups, resume: Path | None, anyway: bool):
+    from rlc.experiments.execute import plan_cases
 
-
-def _load(config: Path | None, assignments: list[str]):
     try:
-        return load(config, overrides=assignments)
-    except (ConfigError, RLCError) as error:
+        return plan_cases(experiment, setups, resume, anyway=anyway)
+    except _bad_input_errors() as error:
         raise _fail(str(error)) from None
+
+
+def _print_plan(experiment, plans) -> None:
+    """The effective iterations of every case (after --set), before anything runs."""
+    for name, plan in plans.items():
+        mode = experiment.cases[name].run.mode
+        if plan.action == "keep":
+            line = f"{name}: kept as saved"
+        elif plan.resume is not None:
+            line = (f"{name}: {mode}, {plan.iterations} iteration(s) from iteration {plan.resume.next_iteration} "
+                    f"(resumed)")
+        else:
+            line = f"{name}: {mode}, {plan.iterations} iteration(s)"
+        _say(line)
+
+
+def _check_figures(figures: str) -> None:
+    if figures not in ("default", "all", "none"):
+        raise _fail(f"--figures: unknown set {figures!r}; choose 'default', 'all' or 'none'")
 
 
 @app.command()
 def run(
     config: Path = typer.Argument(None, help="Experiment config (TOML); the paper's experiment if omitted."),
-    out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>)."),
-    assignments: list[str] = typer.Option([], "--set", help="Override a key: --set cases.reset.run.iterations=10"),
-    resume: Path = typer.Option(None, "--resume", help="Continue learning from the memory saved in this folder."),
+    out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>; --resume's folder "
+                                                 "when resuming)."),
+    assignments: list[str] = typer.Option([], "--set", help="Override a key: --set run.iterations=10 (every "
+                                                            "case), --set cases.reset.run.iterations=10 (one)."),
+    resume: Path = typer.Option(None, "--resume", help="Continue the run saved in this folder (its memory, state "
+                                                       "and history)."),
+    resume_anyway: bool = typer.Option(False, "--resume-anyway", help="Resume even if the plant, partition or "
+                                                                      "controller differ from the saved run's."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the run in --out once this one is complete."),
+    figures: str = typer.Option("default", "--figures", help=FIGURES_HELP),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
     strict: bool = typer.Option(False, "--strict", help="Refuse (exit 2) a config the gain check warns about."),
 ) -> None:
-    """Run every case of an experiment; write config.toml, <case>/metrics.csv, <case>/trials.h5, figures, report."""
-    from rlc.experiments.execute import run_experiment, validate
-
+    """Run every case of an experiment; write config.toml, <case>/, figures/, report.md and summary.json."""
+    _check_figures(figures)
     experiment = _load(config, assignments)
-    try:
-        setups = validate(experiment)
-        _gain_checks(setups, strict=strict, show=False)
-    except (ConfigError, RLCError) as error:
-        raise _fail(str(error)) from None
-    folder = out if out is not None else Path("runs") / experiment.name
-    outcome = _run_with_progress(
-        lambda progress: run_experiment(experiment, folder, resume_dir=resume, progress=progress, setups=setups),
-        quiet, _units(setups))
+    setups = _validate(experiment)
+    _gain_checks(setups, strict=strict, show=False)
+    folder = out if out is not None else resume if resume is not None else Path("runs") / experiment.name
+    plans = _plan(experiment, setups, resume, resume_anyway)
+    _print_plan(experiment, plans)
+    outcome = _run_experiment(experiment, setups, folder, resume=resume, anyway=resume_anyway, overwrite=overwrite,
+                              figures=figures, quiet=quiet)
+    _report_outcome(outcome, folder)
+
+
+def _run_experiment(experiment, setups, folder: Path, *, resume, anyway, overwrite, figures, quiet):
+    from rlc.experiments.execute import run_experiment
+
+    started = time.perf_counter()
+
+    def work(progress, phase):
+        return run_experiment(experiment, folder, resume_dir=resume, progress=progress, setups=setups,
+                              overwrite=overwrite, resume_anyway=anyway, figures=figures, on_phase=phase)
+
+    outcome = _run_with_progress(work, quiet, _units(setups))
+    _say(f"finished in {time.perf_counter() - started:.1f} s")
+    return outcome
+
+
+def _report_outcome(outcome, folder: Path) -> None:
     for message in outcome.messages:
-        console.print(message, highlight=False, soft_wrap=True, markup=False)
-    console.print(f"results in {folder}/ (report: {folder / 'report.md'})", highlight=False, markup=False)
+        _say(message)
+    _say(f"results in {folder}/")
+    _say(f"report:    {folder / 'report.md'}")
+    if outcome.state:
+        _say(outcome.state)
     if outcome.interrupted:
-        console.print("interrupted: the iterations completed before Ctrl-C are saved", highlight=False)
+        _say("interrupted (Ctrl-C): " + ("the figures were not all drawn" if not outcome.statuses or
+                                         "interrupted" not in outcome.statuses.values() else
+                                         "the iterations completed before it are saved"))
         raise typer.Exit(EXIT_INTERRUPTED)
     if outcome.diverged:
         raise typer.Exit(EXIT_DIVERGED)
@@ -134,46 +239,53 @@ def compare(
     config: Path = typer.Argument(None, help="Comparison config (TOML); the embedded one if omitted."),
     out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>)."),
     assignments: list[str] = typer.Option([], "--set", help="Override a key: --set run.iterations=10"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the comparison in --out once this one is "
+                                                              "complete."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Run every controller on every scenario; write comparison.csv, figures/comparison.png and report.md."""
     from rlc.experiments.compare import load_comparison, write_comparison
-    from rlc.experiments.execute import run_cases, validate
+    from rlc.experiments.execute import run_cases
 
     try:
         comparison = load_comparison(config, overrides=assignments)
-        setups = validate(comparison.config)
-    except (ConfigError, RLCError) as error:
+    except _bad_input_errors() as error:
         raise _fail(str(error)) from None
+    setups = _validate(comparison.config)
     folder = out if out is not None else Path("runs") / comparison.config.name
-    outcome = _run_with_progress(lambda progress: run_cases(comparison.config, folder, progress=progress,
-                                                            setups=setups), quiet, _units(setups))
-    write_comparison(folder, comparison)
-    console.print(f"comparison in {folder / 'comparison.csv'}, report {folder / 'report.md'}", highlight=False)
+
+    def work(progress, phase):
+        return run_cases(comparison.config, folder, progress=progress, setups=setups, overwrite=overwrite,
+                         finish=lambda work_folder, names: write_comparison(work_folder, comparison))
+
+    outcome = _run_with_progress(work, quiet, _units(setups))
+    _say(f"comparison in {folder / 'comparison.csv'}")
+    _say(f"report:       {folder / 'report.md'}")
+    if outcome.state:
+        _say(outcome.state)
     if outcome.interrupted:
         raise typer.Exit(EXIT_INTERRUPTED)
 
 
 @app.command()
-def plot(directory: Path = typer.Argument(..., help="An output folder of `rlc run`.")) -> None:
+def plot(
+    directory: Path = typer.Argument(..., help="An output folder of `rlc run` or `rlc compare`."),
+    figures: str = typer.Option("all", "--figures", help=FIGURES_HELP),
+) -> None:
     """Redraw the figures and the report of saved results (an experiment or a comparison), without simulating."""
-    from rlc.experiments.compare import saved_comparison, write_comparison
-    from rlc.experiments.execute import finish
+    from rlc.experiments.replot import replot
 
-    config_file = directory / "config.toml"
-    if not config_file.exists():
-        raise _fail(f"{directory}: not an rlc output folder (no config.toml)")
-    with config_file.open("rb") as stream:
-        experiment = _load(config_file, [])
-        names = [name for name in tomllib.load(stream).get("cases", {}) if (directory / name / "trials.h5").exists()]
-    if not names:
-        raise _fail(f"{directory}: no saved case (no <case>/trials.h5)")
-    comparison = saved_comparison(directory, experiment)
-    if comparison is not None:
-        write_comparison(directory, comparison)
-    else:
-        finish(directory, names, experiment)
-    console.print(f"figures in {directory / 'figures'}/, report {directory / 'report.md'}", highlight=False)
+    _check_figures(figures)
+    experiment = _load(directory / "config.toml", []) if (directory / "config.toml").is_file() else None
+    try:
+        replot(directory, experiment, figures=figures)
+    except _bad_input_errors() as error:
+        raise _fail(str(error)) from None
+    except OSError as error:
+        raise _fail(f"cannot write {error.filename or directory}: {error.strerror or error}", EXIT_WRITE_FAILED) \
+            from None
+    _say(f"figures in {directory / 'figures'}/")
+    _say(f"report:    {directory / 'report.md'}")
 
 
 @config_app.command("show")
@@ -191,19 +303,20 @@ def config_check(
     assignments: list[str] = typer.Option([], "--set", help="Override a key before checking."),
     strict: bool = typer.Option(False, "--strict", help="Exit 2 when the gain check warns."),
 ) -> None:
-    """Validate a config and every combination in it, without running; predict the sampled-data gain limits."""
-    from rlc.experiments.execute import validate
-
+    """Validate a config and every combination in it, without running; predict the sampled-data gain limits.
+    A config whose plant names a Python file (plant.system) runs that file's code, as an import would."""
     experiment = _load(config, assignments)
-    try:
-        setups = validate(experiment)
-    except (ConfigError, RLCError) as error:
-        raise _fail(str(error)) from None
+    setups = _validate(experiment)
     for name, setup in setups.items():
         case = experiment.cases[name]
         typer.echo(f"{name}: ok — {case.run.mode}, {case.run.iterations} iterations, {setup.n_samples} samples "
                    f"per period, A is {setup.partition.n_channels}×{setup.partition.n_learned}")
-    try:
-        _gain_checks(setups, strict=strict, show=True)
-    except (ConfigError, RLCError) as error:
-        raise _fail(str(error)) from None
+    _gain_checks(setups, strict=strict, show=True)
+
+
+@config_app.command("schema")
+def config_schema() -> None:
+    """Print every config key with its type, default, unit and description (Markdown, from the schema)."""
+    from rlc.experiments.reference import reference_markdown
+
+    typer.echo(reference_markdown(), nl=False)

@@ -63,3 +63,8 @@ class DivergenceError(RLCError, RuntimeError):
 
 class SlowPathWarning(UserWarning):
     """A run falls back to the plain-Python loop because some user function is not compiled with Numba."""
+
+
+class RecordError(RLCError, ValueError):
+    """A saved result (``trials.h5``, ``metrics.csv``, ``summary.json``) that cannot be read: missing, truncated,
+    not written by rlc, or inconsistent. ``str(error)`` names the file and what is wrong with it."""

@@ -23,11 +23,12 @@ from rlc.control.base import ControllerSpec
 from rlc.control.baselines import ILCGains, TwoLinkAdaptive, TwoLinkComputedTorque
 from rlc.control.rlc import RLCGains
 from rlc.errors import RLCError
+from rlc.experiments.estimate import check_memory, check_samples, keep_policy, kept_count, run_bytes
 from rlc.experiments.schema import CaseConfig, ConfigError
 from rlc.partitions.base import Partition
 from rlc.plants.base import Plant
 from rlc.sensing import EncoderSensor, PerfectSensor, Sensor
-from rlc.sim.keep import KeepEvery, KeepPolicy
+from rlc.sim.keep import KeepPolicy
 from rlc.sim.modes import MODES, Mode
 from rlc.sim.runner import SimulationOptions
 from rlc.surface import SlidingSurface
@@ -73,6 +74,7 @@ def _at(path: str) -> Iterator[None]:
 def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
     """Turn ``case`` into plant, partition, trajectory, controller, mode and options; check the combinations."""
     prefix = f"cases.{name}"
+    check_samples(prefix, case)
     with _at(f"{prefix}.partition.{'coefficients' if case.partition.coefficients is not None else 'c1'}"):
         surface = SlidingSurface(tuple(case.partition.coefficients or (case.partition.c1,)))
     with _at(f"{prefix}.trajectory"):
@@ -112,8 +114,15 @@ def build_case(name: str, case: CaseConfig, *, seed: int) -> CaseSetup:
 
         with _at(f"{prefix}.plant.system"):
             require_assumptions(load_system(case.plant.system), mode=case.run.mode, period=trajectory.duration)
-    return CaseSetup(plant, partition, trajectory, controller, mode, options, sensor, actuator, truth,
-                     KeepEvery(case.run.keep_every), n_samples)
+    keep = keep_policy(case)
+    with _at(f"{prefix}.controller"):
+        memory_size = int(np.prod(controller.memory_shape(n_samples, partition)))
+    kept = kept_count(keep, case.run.iterations)
+    check_memory(prefix, kept=kept, iterations=case.run.iterations, estimate=run_bytes(
+        n_samples=n_samples, state_dim=plant.state_dim, n_channels=plant.n_channels, memory_size=memory_size,
+        n_learned=partition.n_learned, kept=kept, iterations=case.run.iterations))
+    return CaseSetup(plant, partition, trajectory, controller, mode, options, sensor, actuator, truth, keep,
+                     n_samples)
 
 
 def _tuple(value: float | list[float] | None) -> tuple[float, ...] | None:
@@ -145,30 +154,67 @@ def build_trajectory(case: CaseConfig) -> Trajectory:
     return FourierTrajectory(tuple(map(tuple, t.cosine_rad)), tuple(map(tuple, t.sine_rad)), offset, t.duration_s)
 
 
+def system_file(case: CaseConfig) -> Path | None:
+    """The Python file a normal-form case's ``plant.system = "file.py:attribute"`` names, or None."""
+    reference = getattr(case.plant, "system", None)
+    if not reference:
+        return None
+    module_name = reference.rpartition(":")[0]
+    return Path(module_name) if module_name.endswith(".py") else None
+
+
 def load_system(reference: str):
-    """The :class:`~rlc.systems.NormalFormSystem` named by ``'package.module:attribute'`` or ``'file.py:attribute'``."""
+    """The :class:`~rlc.systems.NormalFormSystem` named by ``'package.module:attribute'`` or ``'file.py:attribute'``.
+
+    A file is imported as the module named by its stem (``msd.py`` as ``msd``) with its folder on ``sys.path``,
+    as ``import msd`` would: its Numba cache then serves both orders (``rlc run`` first, or a Python session
+    that imports it first). Loading a file runs its code, like any import.
+    """
     from rlc.systems.system import NormalFormSystem
 
     module_name, sep, attribute = reference.rpartition(":")
     if not sep or not module_name or not attribute:
         raise ConfigError("", f"expected 'module:attribute' or 'file.py:attribute', got {reference!r}")
     try:
-        if module_name.endswith(".py"):
-            path = Path(module_name)
-            if not path.is_file():
-                raise ConfigError("", f"no such file {path}")
-            spec = importlib.util.spec_from_file_location(f"rlc_user_system_{path.stem}", path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[spec.name] = module
-            spec.loader.exec_module(module)
-        else:
-            module = importlib.import_module(module_name)
+        module = _import_file(Path(module_name)) if module_name.endswith(".py") else importlib.import_module(module_name)
     except ImportError as error:
         raise ConfigError("", f"cannot import {module_name!r}: {error}") from None
+    except ConfigError:
+        raise
+    except Exception as error:  # the user's module failed while it ran
+        raise ConfigError("", f"importing {module_name!r} failed: {type(error).__name__}: {error}") from None
     system = getattr(module, attribute, None)
     if not isinstance(system, NormalFormSystem):
         raise ConfigError("", f"{reference!r} is not a NormalFormSystem (got {type(system).__name__})")
     return system
+
+
+def _import_file(path: Path):
+    """Import the Python file ``path`` as the module of its stem (see :func:`load_system`)."""
+    path = path.resolve()
+    if not path.is_file():
+        raise ConfigError("", f"no such file {path}")
+    name = path.stem
+    if not name.isidentifier():
+        raise ConfigError("", f"{path.name}: a system file's name must be a Python module name (letters, digits, '_')")
+    loaded = sys.modules.get(name)
+    if loaded is not None:
+        if Path(getattr(loaded, "__file__", "") or "").resolve() == path:
+            return loaded
+        raise ConfigError("", f"cannot import {path} as module {name!r}: another module of that name is already "
+                              f"imported (from {getattr(loaded, '__file__', 'built in')}); rename the file")
+    folder = str(path.parent)
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        sys.modules.pop(name, None)
+        raise
+    return module
 
 
 def _normal_form(prefix: str, case: CaseConfig, surface: SlidingSurface, trajectory: Trajectory):

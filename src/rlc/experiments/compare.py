@@ -25,7 +25,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rlc.atomic import atomic_path, write_text  # noqa: E402
-from rlc.experiments.schema import SECTIONS, ConfigError, ExperimentConfig, apply_overrides, read_toml, resolve  # noqa: E402
+from rlc.experiments.schema import (  # noqa: E402
+    SECTIONS, ConfigError, ExperimentConfig, apply_overrides, base_overrides, read_toml, resolve,
+)
 from rlc.experiments.storage import read_case  # noqa: E402
 
 COLUMNS = ("scenario", "controller", "final_max_abs_e1", "final_max_abs_e2", "first_below_epsilon",
@@ -52,8 +54,10 @@ def default_compare_raw() -> dict[str, Any]:
     return tomllib.loads(text)
 
 
-def resolve_comparison(raw: dict[str, Any]) -> Comparison:
-    """Expand scenarios × controllers into cases and validate them (key paths name the scenario/controller)."""
+def resolve_comparison(raw: dict[str, Any], *, overrides: list[tuple[list[str], Any]] | None = None,
+                       base_dir: str | Path | None = None) -> Comparison:
+    """Expand scenarios × controllers into cases and validate them (key paths name the scenario/controller);
+    ``overrides`` and ``base_dir`` as for :func:`rlc.experiments.schema.resolve`."""
     allowed = {"name", "description", "seed", "scenarios", "controllers", *SECTIONS}
     for key in raw:
         if key not in allowed:
@@ -74,7 +78,7 @@ def resolve_comparison(raw: dict[str, Any]) -> Comparison:
     expanded = {key: value for key, value in raw.items() if key not in ("scenarios", "controllers")}
     expanded["cases"] = cases
     try:
-        config = resolve(expanded)
+        config = resolve(expanded, overrides=overrides, base_dir=base_dir)
     except ConfigError as error:
         raise ConfigError(_rename(error.path, scenarios, controllers), error.reason) from None
     return Comparison(config, tuple(scenarios), tuple(controllers))
@@ -98,7 +102,9 @@ def _rename(path: str, scenarios: dict, controllers: dict) -> str:
 def load_comparison(path: str | Path | None = None, *, overrides: list[str] | None = None) -> Comparison:
     """Read, override and validate a comparison config (the embedded one when ``path`` is None)."""
     raw = default_compare_raw() if path is None else read_toml(path)
-    return resolve_comparison(apply_overrides(raw, overrides or []))
+    assignments = overrides or []
+    return resolve_comparison(apply_overrides(raw, assignments), overrides=base_overrides(assignments),
+                              base_dir=None if path is None else Path(path).resolve().parent)
 
 
 def summarise(out_dir: Path, comparison: Comparison) -> list[dict[str, Any]]:

@@ -8,12 +8,14 @@ all cases.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rlc.atomic import atomic_path  # noqa: E402
@@ -48,9 +50,11 @@ def common_unit(units: list[str]) -> str:
     return units[0] if len(set(units)) == 1 else "mixed units"
 
 
-def plot_max_error(case: str, data: dict, folder: Path) -> Path:
+def plot_max_error(case: str, data: dict, folder: Path) -> Path | None:
     """Max |e_j| against iteration for each joint, log scale, with ε (the paper's Figures 1–4)."""
     m, attrs = data["metrics"], data["attrs"]
+    if len(m["iteration"]) == 0:
+        return None
     errors, iterations = m["max_abs_e"], m["iteration"]
     n = errors.shape[1]
     figure, axes = plt.subplots(1, n, figsize=(5.2 * n, 3.6), squeeze=False)
@@ -72,7 +76,7 @@ def plot_tracking(case: str, data: dict, folder: Path) -> Path | None:
     if len(data["iteration"]) == 0:
         return None
     n = data["u"].shape[2]
-    figure, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex="col")
+    figure, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex="col", layout="constrained")
     for column, index in enumerate((0, -1)):
         t = data["time"][index] - data["time"][index][0]
         error = data["x_desired"][index][:, :n] - data["x"][index][:, :n]
@@ -92,25 +96,37 @@ def plot_tracking(case: str, data: dict, folder: Path) -> Path | None:
     return _save(figure, folder / f"{case}_tracking.png")
 
 
+MEMORY_NOTE = ("v need not equal γ entry by entry: learning drives A(x̄_d)(γ − v) to zero along the task, so entries "
+               "whose columns of A are nearly proportional there (a term times a near-constant signal and a constant "
+               "term) share what they learn, and an entry the task hardly excites keeps what it had.")
+
+
 def plot_memory(case: str, data: dict, folder: Path) -> Path | None:
-    """The learned memory v against the true γ for the time-varying entries of γ (the κ terms)."""
-    if "gamma_true" not in data:
+    """The learned memory v against the true γ for the time-varying entries of γ (the κ terms), each named."""
+    attrs = data["attrs"]
+    if "gamma_true" not in data or not attrs.get("memory_learns_gamma", False):
         return None
     gamma, memory = data["gamma_true"], data["memory_final"]
+    if memory.shape != gamma.shape:
+        return None
     varying = np.flatnonzero(np.ptp(gamma, axis=0) > 1e-9)[:4]
     if varying.size == 0:
         return None
-    t = np.arange(gamma.shape[0]) * data["attrs"]["sample_period_s"]
-    figure, axes = plt.subplots(1, varying.size, figsize=(4.2 * varying.size, 3.4), squeeze=False)
+    names = list(attrs.get("parameter_names") or [])
+    t = np.arange(gamma.shape[0]) * attrs["sample_period_s"]
+    figure, axes = plt.subplots(1, varying.size, figsize=(4.2 * varying.size, 3.8), squeeze=False,
+                                layout="constrained")
     for axis, column in zip(axes[0], varying):
         axis.plot(t, gamma[:, column], "k--", label="true γ")
         axis.plot(t, memory[:, column], label="learned v")
-        axis.set_title(f"entry {column}")
+        name = names[column] if column < len(names) else f"entry {column}"
+        axis.set_title(f"γ[{column}] = {name}", fontsize=9)
         axis.set_xlabel("t within the period (s)")
         axis.grid(True, alpha=0.3)
-        axis.legend()
+        axis.legend(fontsize=8)
     axes[0, 0].set_ylabel("γ, v (units of γ)")
-    figure.suptitle(f"{case}: learned memory after the last iteration against the true γ(t)", y=1.04)
+    figure.suptitle(f"{case}: learned memory after the last iteration against the true γ(t)")
+    figure.text(0.5, -0.02, "\n".join(textwrap.wrap(MEMORY_NOTE, 150)), ha="center", va="top", fontsize=8)
     return _save(figure, folder / f"{case}_memory.png")
 
 
@@ -126,7 +142,13 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     axes[0].set_title("evaluation function E_i = ∫‖γ − v_i‖² dt (eq. 13)")
     axes[1].plot(m["iteration"], m["dE"], marker="o", markersize=2.5, label="ΔE_i")
     axes[1].plot(m["iteration"], m["dE_bound"], linestyle="--", label="bound of (19)")
-    axes[1].set_yscale("symlog", linthresh=1e-6)
+    scale = float(np.max(np.abs(np.concatenate([m["dE"], m["dE_bound"]])))) or 1.0
+    threshold = max(scale * 1e-4, float(np.min(np.abs(m["dE_bound"][m["dE_bound"] != 0]), initial=scale)) * 0.5)
+    axes[1].set_yscale("symlog", linthresh=threshold, linscale=0.5)
+    axes[1].yaxis.set_major_locator(matplotlib.ticker.SymmetricalLogLocator(
+        base=10, linthresh=threshold, subs=[1.0]))
+    axes[1].yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    _thin_ticks(axes[1], 9)
     axes[1].set_ylabel("ΔE_i")
     axes[1].set_xlabel(axis_name)
     violated = m["dE"] > m["dE_bound"]
@@ -140,38 +162,62 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     return _save(figure, folder / f"{case}_evaluation.png")
 
 
+def _thin_ticks(axis, count: int) -> None:
+    """Keep at most ``count`` major y ticks (every second one, or third, ...), always including 0."""
+    ticks = [t for t in axis.get_yticks() if axis.get_ylim()[0] <= t <= axis.get_ylim()[1]]
+    step = max(1, -(-len(ticks) // count))
+    if step > 1:
+        zero = min(range(len(ticks)), key=lambda i: abs(ticks[i]))
+        axis.set_yticks([t for i, t in enumerate(ticks) if (i - zero) % step == 0])
+
+
 def plot_summary(cases: dict[str, dict], folder: Path) -> Path:
     """All cases on one page: the worst joint's max error against iteration."""
-    figure, axis = plt.subplots(figsize=(8, 4.5))
-    styles = ("-", "--", ":", "-.")
+    figure, axis = plt.subplots(figsize=(8, 4.5), layout="constrained")
+    colours = plt.get_cmap("tab10")
     for index, (case, data) in enumerate(cases.items()):
         m = data["metrics"]
         if len(m["iteration"]):
-            axis.semilogy(m["iteration"], m["max_abs_e"].max(axis=1), styles[index % len(styles)], label=case,
+            axis.semilogy(m["iteration"], m["max_abs_e"].max(axis=1), "-", color=colours(index % 10), label=case,
                           linewidth=1.3)
-    epsilons = {data["attrs"]["epsilon"] for data in cases.values()}
-    for epsilon in epsilons:
-        axis.axhline(epsilon, color="k", linestyle="--", linewidth=0.9)
+    epsilons = sorted({data["attrs"]["epsilon"] for data in cases.values()})
+    for k, epsilon in enumerate(epsilons):
+        axis.axhline(epsilon, color="0.35", linestyle=(0, (1, 2)), linewidth=1.2,
+                     label="ε" if k == 0 else None)
     axis.set_xlabel("iteration (period)")
     units = {unit for data in cases.values() for unit in data["attrs"]["output_units"]}
     axis.set_ylabel(f"max over channels of max |e_j| ({units.pop() if len(units) == 1 else 'mixed units'})")
     axis.grid(True, which="both", alpha=0.3)
-    axis.legend(fontsize=8)
-    axis.set_title("all cases (dashed: ε)")
+    axis.legend(fontsize=8, ncol=2 if len(cases) > 6 else 1)
+    axis.set_title("all cases: the worst channel's max error (dotted grey: ε)")
     return _save(figure, folder / "summary_max_error.png")
 
 
-def plot_results(out_dir: str | Path, case_names: list[str]) -> dict[str, list[Path]]:
-    """Draw every figure of the saved cases into ``out_dir/figures``; returns the files per case."""
+FIGURES = ("max_error", "tracking", "memory", "evaluation")
+"""Per-case figures, in the order they are drawn."""
+DRAW = {"max_error": plot_max_error, "tracking": plot_tracking, "memory": plot_memory, "evaluation": plot_evaluation}
+"""How each figure is drawn: ``DRAW[kind](case, data, folder)``, a path or None when the case has none."""
+
+
+def plot_case(record: str | Path, case: str, folder: str | Path, kinds: tuple[str, ...] = FIGURES) -> list[Path]:
+    """Draw the figures ``kinds`` of one saved case (its ``trials.h5``) into ``folder``; returns the files."""
+    data = read_case(record)
+    drawn = [DRAW[kind](case, data, Path(folder)) for kind in kinds]
+    return [path for path in drawn if path is not None]
+
+
+def plot_cases_summary(out_dir: str | Path, case_names: list[str], folder: str | Path) -> Path:
+    """The summary page of the saved cases into ``folder``."""
+    out_dir = Path(out_dir)
+    return plot_summary({case: read_case(out_dir / case / "trials.h5") for case in case_names}, Path(folder))
+
+
+def plot_results(out_dir: str | Path, case_names: list[str], kinds: tuple[str, ...] = FIGURES) -> dict[str, list[Path]]:
+    """Draw the figures ``kinds`` of the saved cases and the summary into ``out_dir/figures`` (in this process);
+    returns the files per case."""
     out_dir = Path(out_dir)
     folder = out_dir / "figures"
     folder.mkdir(parents=True, exist_ok=True)
-    loaded = {case: read_case(out_dir / case / "trials.h5") for case in case_names}
-    drawn: dict[str, list[Path]] = {}
-    for case, data in loaded.items():
-        paths = [plot_max_error(case, data, folder) if len(data["metrics"]["iteration"]) else None,
-                 plot_tracking(case, data, folder), plot_memory(case, data, folder),
-                 plot_evaluation(case, data, folder)]
-        drawn[case] = [p for p in paths if p is not None]
-    drawn["summary"] = [plot_summary(loaded, folder)]
+    drawn = {case: plot_case(out_dir / case / "trials.h5", case, folder, kinds) for case in case_names}
+    drawn["summary"] = [plot_cases_summary(out_dir, case_names, folder)]
     return drawn

@@ -12,20 +12,38 @@ from rlc.experiments.storage import read_case
 CHOSEN = (0, 1, 9, 19, 49, 99, 299)
 
 
+ERROR_RISE = 2.0
+"""The last error above this many times the best one (and above the noise floor) is rising error."""
+TORQUE_RISE = 1.5
+"""The last max |u| above this many times the one of the best iteration (and of the first) is rising torque."""
+NOISE_FLOOR = 1e-3
+"""Changes of the error below this fraction of ε do not count as rising."""
+
+
 def verdict(data: dict) -> str:
-    """One-word outcome of a case from its saved metrics and status."""
+    """One-phrase outcome of a case from its saved metrics and status.
+
+    ``diverged`` / ``interrupted`` for a case that did not complete; else ``losing convergence (error rising |
+    torque rising | error and torque rising)`` whenever the last error exceeds twice the best (beyond a noise
+    floor of 1e-3 ε) or the last max |u| exceeds 1.5 times that of the best iteration and of the first —
+    whatever the error is against ε; else ``converging`` (last error below ε) or ``not below ε``.
+    """
     attrs, m = data["attrs"], data["metrics"]
     if attrs["status"] != "completed":
         return attrs["status"]
+    if len(m["iteration"]) == 0:
+        return "no iteration"
     worst = m["max_abs_e"].max(axis=1)
     epsilon = attrs["epsilon"]
-    best = worst.min()
-    recent = float(np.median(worst[-5:]))
-    if recent <= 2.0 * best:
-        return "converging" if worst[-1] < epsilon else "not below ε"
+    best_index = int(np.argmin(worst))
+    best, last = worst[best_index], worst[-1]
+    error_rising = last > ERROR_RISE * best and last - best > NOISE_FLOOR * epsilon
     u = m["max_abs_u"]
-    rising = u[-1] > 1.5 * u[int(np.argmin(worst))]
-    return "lost convergence" + (" (error and torque rising)" if rising else "")
+    torque_rising = u[-1] > TORQUE_RISE * max(u[best_index], u[0])
+    rising = [what for what, flag in (("error", error_rising), ("torque", torque_rising)) if flag]
+    if rising:
+        return f"losing convergence ({' and '.join(rising)} rising)"
+    return "converging" if last < epsilon else "not below ε"
 
 
 def _row(case: str, data: dict) -> str:

@@ -16,9 +16,10 @@ s, N·m, kg, m for the arms) unless a key names its own (``amplitude_deg``, ``sa
 
 from __future__ import annotations
 
+import ast
 import copy
-import dataclasses
 import difflib
+import functools
 import math
 import re
 import tomllib
@@ -29,11 +30,9 @@ from typing import Annotated, Any, Literal, Union
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
 
-from rlc.control.baselines import ILCGains, TwoLinkAdaptive, TwoLinkComputedTorque
-from rlc.control.rlc import RLCGains
-from rlc.models.two_link import TwoLinkParameters
-
-CASE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+PLAIN_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
+"""A name that is one plain folder name: an experiment's ``name`` (``runs/<name>``) and a case's."""
+CASE_NAME = PLAIN_NAME
 SECTIONS = ("plant", "partition", "trajectory", "controller", "run", "disturbance", "sensor", "actuator")
 ROBOT_PLANTS = ("two_link", "serial")
 """Plant kinds whose output is joint angles: ``run.epsilon_rad`` is accepted for them."""
@@ -48,12 +47,37 @@ class ConfigError(ValueError):
         self.reason = reason
 
 
-def default_of(cls: type, name: str) -> Any:
-    """The default of field ``name`` of the dataclass ``cls``: the library is the one source of defaults."""
-    field = {f.name: f for f in dataclasses.fields(cls)}[name]
-    if field.default is not dataclasses.MISSING:
-        return field.default
-    return field.default_factory()  # type: ignore[misc]
+LIBRARY = Path(__file__).resolve().parents[1]
+RLC_GAINS = ("control/rlc.py", "RLCGains")
+ILC_GAINS = ("control/baselines.py", "ILCGains")
+COMPUTED_TORQUE = ("control/baselines.py", "TwoLinkComputedTorque")
+ADAPTIVE = ("control/baselines.py", "TwoLinkAdaptive")
+ARM = ("models/two_link.py", "TwoLinkParameters")
+"""Where the library's parameter dataclasses are (file under ``rlc/``, class)."""
+
+
+def default_of(where: tuple[str, str], name: str) -> Any:
+    """The default of field ``name`` of the library dataclass ``where`` = (file, class): the library is the one
+    source of defaults. Read from the class's source (literal defaults), so that a config is validated without
+    importing the compiled kernels (``tests/test_schema.py`` checks them against the imported classes)."""
+    defaults = _source_defaults(*where)
+    if name not in defaults:
+        raise KeyError(f"{where[1]} has no literal default for {name!r}")
+    return defaults[name]
+
+
+@functools.lru_cache(maxsize=None)
+def _source_defaults(file: str, class_name: str) -> dict[str, Any]:
+    tree = ast.parse((LIBRARY / file).read_text(encoding="utf-8"))
+    cls = next(node for node in tree.body if isinstance(node, ast.ClassDef) and node.name == class_name)
+    out = {}
+    for node in cls.body:
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and node.value is not None:
+            try:
+                out[node.target.id] = ast.literal_eval(node.value)
+            except ValueError:
+                continue
+    return out
 
 
 def key(default: Any, description: str, unit: str = "", **constraints: Any) -> Any:
@@ -101,7 +125,7 @@ class _Kinded(_Section):
 # --- plant -------------------------------------------------------------------------------------------------
 
 def _arm(name: str) -> Any:
-    value = default_of(TwoLinkParameters, name)
+    value = default_of(ARM, name)
     units = {"m1": "kg", "m2": "kg", "l1": "m", "l2": "m", "lc1": "m", "lc2": "m", "inertia1": "kg·m²",
              "inertia2": "kg·m²", "f_c": "N·m", "f_s": "N·m", "f_v": "N·m·s/rad", "theta_s": "rad/s",
              "delta_s": "", "gravity": "m/s²"}
@@ -139,7 +163,7 @@ class TwoLinkPlantConfig(_Kinded):
     factors applied to the truth only (a model mismatch no controller knows, e.g. ``true_scale = { m2 = 1.5 }``)."""
 
     kind: Literal["two_link"] = key("two_link", "plant kind: the paper's two-link arm")
-    friction: Literal["paper", "stribeck"] = key(default_of(TwoLinkParameters, "friction"),
+    friction: Literal["paper", "stribeck"] = key(default_of(ARM, "friction"),
                                                  "friction model: the paper's unsigned one or a signed Stribeck one")
     parameters: TwoLinkParametersConfig = key(TwoLinkParametersConfig(), "physical parameters (a table)")
     true_scale: dict[str, float] = key({}, "factor per parameter applied to the truth only, e.g. { m2 = 1.5 }")
@@ -215,16 +239,38 @@ PlantConfig = Annotated[
 
 # --- partition -----------------------------------------------------------------------------------------------
 
+LIMIT = 1e6
+"""The largest magnitude a physical value in a config may have (a larger one is a typo or an attack)."""
+
+
+def bounded(value: Any) -> Any:
+    """Refuse a number, or a (nested) list of numbers, that is not finite or exceeds ±:data:`LIMIT`."""
+    flat = list(_flatten(value))
+    if not all(isinstance(v, (int, float)) and math.isfinite(v) and abs(v) <= LIMIT for v in flat):
+        raise ValueError(f"entries must be finite and within ±{LIMIT:g}, got {_short(value)}")
+    return value
+
+
+def _flatten(value: Any):
+    if isinstance(value, (list, tuple)):
+        for item in value:
+            yield from _flatten(item)
+    elif value is not None:
+        yield value
+
+
 class _Surface(_Kinded):
-    c1: float = key(2.0, "sliding-surface coefficient of σ = c1 e + ė (Hurwitz: > 0)", "1/s", **Finite)
+    c1: float = key(2.0, "sliding-surface coefficient of σ = c1 e + ė (Hurwitz: > 0)", "1/s", le=LIMIT, **Finite)
     coefficients: list[float] | None = key(None, "(c_1, ..., c_{m-1}) of σ for a system of order m (replaces c1); "
                                                  "Hurwitz")
+
+    _bounded = field_validator("coefficients")(classmethod(lambda cls, v: bounded(v)))
 
 
 def _non_negative_list(value: Any) -> Any:
     if isinstance(value, (tuple, list)) and value and (min(value) < 0.0 or not all(map(math.isfinite, value))):
-        raise ValueError(f"entries must be finite and >= 0, got {list(value)}")
-    return value
+        raise ValueError(f"entries must be finite and >= 0, got {_short(list(value))}")
+    return bounded(value) if isinstance(value, (tuple, list)) else value
 
 
 class TwoLinkPartitionConfig(_Surface):
@@ -282,6 +328,8 @@ class _Trajectory(_Kinded):
     offset: list[float] | None = key(None, "offset per channel in the channel's own unit (replaces offset_rad)")
     duration_s: float = key(1.0, "task period T_f", "s", gt=0.0, le=1e5, **Finite)
 
+    _bounded = field_validator("offset_rad", "offset")(classmethod(lambda cls, v: bounded(v)))
+
 
 class SineCubedConfig(_Trajectory):
     """The paper's profile ``θ0 sin³(πt/T_f) + offset``."""
@@ -291,6 +339,8 @@ class SineCubedConfig(_Trajectory):
     amplitude: list[float] | None = key(None, "θ0 per channel in the channel's own unit (replaces amplitude_deg)")
     periodic_extension: bool = key(False, "repeat the profile with period T_f (category III, for repetitive mode)")
 
+    _amplitudes = field_validator("amplitude_deg", "amplitude")(classmethod(lambda cls, v: bounded(v)))
+
 
 class FourierConfig(_Trajectory):
     """A smooth periodic trajectory ``offset + Σ_k a_k cos(kωt) + b_k sin(kωt)``."""
@@ -298,6 +348,8 @@ class FourierConfig(_Trajectory):
     kind: Literal["fourier"] = key("fourier", "trajectory kind: a Fourier series of period T_f")
     cosine_rad: list[list[float]] = key([], "(n, K) cosine coefficients", "rad")
     sine_rad: list[list[float]] = key([], "(n, K) sine coefficients", "rad")
+
+    _coefficients = field_validator("cosine_rad", "sine_rad")(classmethod(lambda cls, v: bounded(v)))
 
 
 FAMILIES["trajectory"] = [SineCubedConfig, FourierConfig]
@@ -313,23 +365,23 @@ class RLCConfig(_Kinded):
     """The RLC law (eqs. 11, 12, 17, 34)."""
 
     kind: Literal["rlc"] = key("rlc", "controller kind: robust learning control")
-    beta_ff: float = key(default_of(RLCGains, "beta_ff"), "learning gain β_ff", ge=0.0, le=1e6, **Finite)
-    beta_fb: float = key(default_of(RLCGains, "beta_fb"), "feedback gain β_fb", ge=0.0, le=1e6, **Finite)
-    switching: Literal["sgn", "sat", "tanh"] = key(default_of(RLCGains, "switching"), "switching function of the "
+    beta_ff: float = key(default_of(RLC_GAINS, "beta_ff"), "learning gain β_ff", ge=0.0, le=1e6, **Finite)
+    beta_fb: float = key(default_of(RLC_GAINS, "beta_fb"), "feedback gain β_fb", ge=0.0, le=1e6, **Finite)
+    switching: Literal["sgn", "sat", "tanh"] = key(default_of(RLC_GAINS, "switching"), "switching function of the "
                                                    "robust term")
-    boundary_layer: float = key(default_of(RLCGains, "boundary_layer"), "δ of sat(σ/δ) or tanh(σ/δ), in the unit "
+    boundary_layer: float = key(default_of(RLC_GAINS, "boundary_layer"), "δ of sat(σ/δ) or tanh(σ/δ), in the unit "
                                 "of σ", gt=0.0, le=1e6, **Finite)
-    learning_law: Literal["literal", "shifted", "none"] = key(default_of(RLCGains, "learning_law"),
+    learning_law: Literal["literal", "shifted", "none"] = key(default_of(RLC_GAINS, "learning_law"),
                                                               "'shifted' (sampled-data), 'literal' (the paper's) "
                                                               "or 'none'")
-    robust_part: Literal["eq17", "linear"] = key(default_of(RLCGains, "robust_part"),
+    robust_part: Literal["eq17", "linear"] = key(default_of(RLC_GAINS, "robust_part"),
                                                  "'eq17' in full, or 'linear' (β_fb σ alone: learning alone)")
-    gain_scaling: Literal["none", "auto"] = key(default_of(RLCGains, "gain_scaling"),
+    gain_scaling: Literal["none", "auto"] = key(default_of(RLC_GAINS, "gain_scaling"),
                                                 "'none': Γ = β_ff I (the paper); 'auto': a diagonal Γ from the "
                                                 "regressor along the task and the sampled-data limit")
-    q_filter_hz: float | None = key(default_of(RLCGains, "q_filter_hz"), "zero-phase Q-filter of the memory after "
+    q_filter_hz: float | None = key(default_of(RLC_GAINS, "q_filter_hz"), "zero-phase Q-filter of the memory after "
                                     "each period (none if unset)", "Hz", gt=0.0, le=1e6, **Finite)
-    forgetting: float = key(default_of(RLCGains, "forgetting"), "fraction of the memory forgotten each period",
+    forgetting: float = key(default_of(RLC_GAINS, "forgetting"), "fraction of the memory forgotten each period",
                             ge=0.0, lt=1.0, **Finite)
 
 
@@ -337,11 +389,11 @@ class ILCConfig(_Kinded):
     """Classical ILC with PD feedback (baseline)."""
 
     kind: Literal["ilc"] = key("ilc", "controller kind: P/PD-type iterative learning control")
-    kp: float = key(default_of(ILCGains, "kp"), "proportional feedback gain", "N·m/rad", ge=0.0, le=1e6, **Finite)
-    kd: float = key(default_of(ILCGains, "kd"), "derivative feedback gain", "N·m·s/rad", ge=0.0, le=1e6, **Finite)
-    learn_p: float = key(default_of(ILCGains, "learn_p"), "learning gain on e", ge=0.0, le=1e6, **Finite)
-    learn_d: float = key(default_of(ILCGains, "learn_d"), "learning gain on ė (0: P-type)", ge=0.0, le=1e6, **Finite)
-    q_filter_hz: float | None = key(default_of(ILCGains, "q_filter_hz"), "zero-phase Q-filter cut-off (none if "
+    kp: float = key(default_of(ILC_GAINS, "kp"), "proportional feedback gain", "N·m/rad", ge=0.0, le=1e6, **Finite)
+    kd: float = key(default_of(ILC_GAINS, "kd"), "derivative feedback gain", "N·m·s/rad", ge=0.0, le=1e6, **Finite)
+    learn_p: float = key(default_of(ILC_GAINS, "learn_p"), "learning gain on e", ge=0.0, le=1e6, **Finite)
+    learn_d: float = key(default_of(ILC_GAINS, "learn_d"), "learning gain on ė (0: P-type)", ge=0.0, le=1e6, **Finite)
+    q_filter_hz: float | None = key(default_of(ILC_GAINS, "q_filter_hz"), "zero-phase Q-filter cut-off (none if "
                                     "unset)", "Hz", gt=0.0, **Finite)
 
 
@@ -349,8 +401,8 @@ class ComputedTorqueConfig(_Kinded):
     """Computed torque with a nominal model (baseline, two-link arm)."""
 
     kind: Literal["computed_torque"] = key("computed_torque", "controller kind: computed torque")
-    kp: float = key(default_of(TwoLinkComputedTorque, "kp"), "outer-loop gain", "1/s²", ge=0.0, le=1e6, **Finite)
-    kd: float = key(default_of(TwoLinkComputedTorque, "kd"), "outer-loop gain", "1/s", ge=0.0, le=1e6, **Finite)
+    kp: float = key(default_of(COMPUTED_TORQUE, "kp"), "outer-loop gain", "1/s²", ge=0.0, le=1e6, **Finite)
+    kd: float = key(default_of(COMPUTED_TORQUE, "kd"), "outer-loop gain", "1/s", ge=0.0, le=1e6, **Finite)
     model_error: float = key(0.0, "scales the nominal masses, inertias and friction (0.2: 20 % too large)", gt=-1.0,
                              le=100.0, **Finite)
 
@@ -359,8 +411,8 @@ class AdaptiveConfig(_Kinded):
     """Slotine–Li adaptive control (baseline, two-link arm)."""
 
     kind: Literal["adaptive"] = key("adaptive", "controller kind: Slotine–Li adaptive control")
-    kd: float = key(default_of(TwoLinkAdaptive, "kd"), "K_D", "N·m·s/rad", ge=0.0, le=1e6, **Finite)
-    adaptation_gain: float = key(default_of(TwoLinkAdaptive, "adaptation_gain"), "Γ = adaptation_gain · I",
+    kd: float = key(default_of(ADAPTIVE, "kd"), "K_D", "N·m·s/rad", ge=0.0, le=1e6, **Finite)
+    adaptation_gain: float = key(default_of(ADAPTIVE, "adaptation_gain"), "Γ = adaptation_gain · I",
                                  ge=0.0, le=1e6, **Finite)
     initial: Literal["nominal", "zero"] = key("nominal", "θ̂ at the first iteration: the nominal model or zeros")
     model_error: float = key(0.0, "scales the nominal masses, inertias and friction", gt=-1.0, le=100.0, **Finite)
@@ -389,8 +441,10 @@ class RunConfig(_Section):
                          gt=0.0, le=1e6, **Finite)
     state_limit: float = key(1e3, "a state beyond this is divergence", gt=0.0, le=1e12, **Finite)
     input_limit: float = key(1e6, "a commanded input beyond this is divergence", gt=0.0, le=1e12, **Finite)
-    keep_every: int = key(1, "store the signals of every k-th iteration, the first and the last (0: none)", ge=0,
-                          le=1_000_000)
+    keep_every: int | None = key(None, "store the signals of every k-th iteration, the first and the last (0: none) "
+                                       "instead of the log-spaced default", ge=0, le=1_000_000)
+    keep_log_spaced: int = key(8, "when keep_every is unset: store the first, the last and this many iterations "
+                                  "log-spaced between", ge=0, le=10_000)
 
 
 def _finite_non_negative(value: list[float] | None) -> list[float] | None:
@@ -520,10 +574,26 @@ class CaseConfig(_Section):
 class ExperimentConfig(_Section):
     """A whole experiment: its name, seed and resolved cases (in run order)."""
 
-    name: str = key("experiment", "the experiment's name: the output folder runs/<name>", min_length=1)
-    description: str = key("", "one line for the report")
-    seed: int = key(0, "seeds every random draw (disturbance phases, initial-state errors)")
+    name: str = key("experiment", "the experiment's name: the output folder runs/<name> (letters, digits, '_', "
+                                  "'-', '.'; up to 100)", min_length=1)
+    description: str = key("", "one line for the report", max_length=10_000)
+    seed: int = key(0, "seeds every random draw (disturbance phases, initial-state errors)", ge=0, le=2**63 - 1)
     cases: dict[str, CaseConfig]
+
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, value: str) -> str:
+        if not PLAIN_NAME.match(value) or value in (".", ".."):
+            raise ValueError(f"must be a plain folder name (letters, digits, '_', '-', '.'; up to 100, not "
+                             f"starting with '.' or '-'), got {_short(value)}")
+        return value
+
+    @field_validator("description")
+    @classmethod
+    def _printable(cls, value: str) -> str:
+        if "\x00" in value:
+            raise ValueError("must not contain a NUL character")
+        return value
 
     def to_toml(self) -> str:
         """The resolved config as TOML: every case complete, enough to re-run exactly."""
@@ -624,38 +694,94 @@ def parse_value(text: str) -> Any:
         return tomllib.loads(f"value = {text}")["value"]
     except tomllib.TOMLDecodeError:
         return text
+    except RecursionError:
+        raise ConfigError("--set", f"the value {_short(text)} is nested too deeply") from None
+
+
+def split_assignment(assignment: str) -> tuple[list[str], Any]:
+    """``key.path=value`` as (key path parts, parsed value)."""
+    name, sep, value = assignment.partition("=")
+    parts = name.strip().split(".")
+    if not sep or not name.strip() or not all(part.strip() for part in parts):
+        raise ConfigError("--set", f"expected key.path=value, got {_short(assignment)}")
+    return [part.strip() for part in parts], parse_value(value.strip())
+
+
+def _assign(data: dict[str, Any], parts: list[str], value: Any, shown: str) -> None:
+    node = data
+    for part in parts[:-1]:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ConfigError(shown, f"{part!r} is a value, not a table")
+        node = child
+    node[parts[-1]] = copy.deepcopy(value)
 
 
 def apply_overrides(raw: dict[str, Any], assignments: list[str]) -> dict[str, Any]:
     """Apply ``key.path=value`` assignments to a raw config dict (before validation)."""
     data = copy.deepcopy(raw)
     for assignment in assignments:
-        name, sep, value = assignment.partition("=")
-        if not sep or not name.strip():
-            raise ConfigError("--set", f"expected key.path=value, got {assignment!r}")
-        parts = name.strip().split(".")
-        node = data
-        for part in parts[:-1]:
-            child = node.setdefault(part, {})
-            if not isinstance(child, dict):
-                raise ConfigError(name, f"{part!r} is a value, not a table")
-            node = child
-        node[parts[-1]] = parse_value(value.strip())
+        parts, value = split_assignment(assignment)
+        _assign(data, parts, value, ".".join(parts))
     return data
 
 
-def resolve(raw: dict[str, Any]) -> ExperimentConfig:
+def base_overrides(assignments: list[str]) -> list[tuple[list[str], Any]]:
+    """The assignments to a base section (``run.iterations=2``, not ``cases.x.run.iterations=2``): they apply to
+    every case, over the case's own value."""
+    out = []
+    for assignment in assignments:
+        parts, value = split_assignment(assignment)
+        if parts[0] in SECTIONS and len(parts) > 1:
+            out.append((parts, value))
+    return out
+
+
+def _apply_to_case(merged: dict[str, Any], base: dict[str, Any], overrides: list[tuple[list[str], Any]],
+                   prefix: str) -> dict[str, Any]:
+    """A base ``--set`` applied to one merged case, unless the case replaced that section with another kind."""
+    for parts, value in overrides:
+        section = parts[0]
+        if section in KIND_SECTIONS and parts[1:] != ["kind"] \
+                and _kind_of_table(section, base.get(section)) != _kind_of_table(section, merged.get(section)):
+            continue
+        _assign(merged, parts, value, f"{prefix}.{'.'.join(parts)}")
+    return merged
+
+
+_DEFAULT_KINDS = {"plant": "two_link", "trajectory": "sine_cubed", "controller": "rlc"}
+
+
+def _kind_of_table(section: str, table: Any) -> Any:
+    if isinstance(table, dict) and "kind" in table:
+        return table["kind"]
+    return _DEFAULT_KINDS.get(section)
+
+
+def resolve(raw: dict[str, Any], *, overrides: list[tuple[list[str], Any]] | None = None,
+            base_dir: str | Path | None = None) -> ExperimentConfig:
     """Validate a raw config dict into an :class:`ExperimentConfig` (cases merged onto the base).
+
+    ``overrides`` (:func:`base_overrides`) are applied to every merged case, over the case's own values;
+    ``base_dir`` is the folder a ``plant.system = "file.py:..."`` path is relative to (the config file's).
 
     Raises
     ------
     ConfigError
         With the key path of the first problem.
     """
+    try:
+        return _resolve(raw, overrides or [], Path(base_dir) if base_dir is not None else None)
+    except RecursionError:
+        raise ConfigError("", "the config is nested too deeply") from None
+
+
+def _resolve(raw: dict[str, Any], overrides: list[tuple[list[str], Any]], base_dir: Path | None) -> ExperimentConfig:
     allowed = {"name", "description", "seed", "cases", *SECTIONS}
     for name in raw:
         if name not in allowed:
-            raise ConfigError(name, f"unknown key{_suggest(name, allowed)}; the top level takes {sorted(allowed)}")
+            raise ConfigError(_short(name), f"unknown key{_suggest(name, allowed)}; the top level takes "
+                                            f"{sorted(allowed)}")
     base = {name: raw[name] for name in SECTIONS if name in raw}
     for name, value in base.items():
         if not isinstance(value, dict):
@@ -665,18 +791,21 @@ def resolve(raw: dict[str, Any]) -> ExperimentConfig:
         raise ConfigError("cases", "must be a non-empty table of named cases")
     cases: dict[str, CaseConfig] = {}
     for name, override in cases_raw.items():
-        if not CASE_NAME.match(name):
-            raise ConfigError(f"cases.{name}", "case names take letters, digits, '_', '-' and '.'")
+        if not isinstance(name, str) or not CASE_NAME.match(name):
+            raise ConfigError(f"cases.{_short(name)}", "a case name is a plain folder name: letters, digits, '_', '-' "
+                                                       "and '.', up to 100, starting with a letter or digit")
         if not isinstance(override, dict):
             raise ConfigError(f"cases.{name}", "must be a table")
         for section in override:
             if section not in SECTIONS:
-                raise ConfigError(f"cases.{name}.{section}",
+                raise ConfigError(f"cases.{name}.{_short(section)}",
                                   f"unknown key{_suggest(section, SECTIONS)}; a case overrides {list(SECTIONS)}")
+        merged = _apply_to_case(_deep_merge(base, override, top=True), base, overrides, f"cases.{name}")
         try:
-            cases[name] = CaseConfig.model_validate(_deep_merge(base, override, top=True))
+            case = CaseConfig.model_validate(merged)
         except ValidationError as error:
             raise _format_validation(f"cases.{name}", error) from None
+        cases[name] = _with_system_path(case, base_dir)
     try:
         return ExperimentConfig.model_validate(
             {"name": raw.get("name", "experiment"), "description": raw.get("description", ""),
@@ -686,16 +815,41 @@ def resolve(raw: dict[str, Any]) -> ExperimentConfig:
         raise _format_validation("", error) from None
 
 
+def _with_system_path(case: CaseConfig, base_dir: Path | None) -> CaseConfig:
+    """A case whose ``plant.system = "file.py:attribute"`` names the file by its absolute path (a relative one
+    is relative to ``base_dir``, the config file's folder)."""
+    reference = getattr(case.plant, "system", None)
+    module, sep, attribute = (reference or "").rpartition(":")
+    if not sep or not module.endswith(".py"):
+        return case
+    path = Path(module)
+    if not path.is_absolute():
+        path = (base_dir if base_dir is not None else Path.cwd()) / path
+    plant = case.plant.model_copy(update={"system": f"{path.resolve()}:{attribute}"})
+    return case.model_copy(update={"plant": plant})
+
+
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file; a syntax error becomes a :class:`ConfigError` naming the file and line."""
+    """Parse a TOML file; any problem (missing, a folder, not UTF-8, bad syntax, nested too deeply) becomes a
+    :class:`ConfigError` naming the file and, for syntax, the line."""
     path = Path(path)
+    shown = _short(str(path))
     try:
         with path.open("rb") as stream:
             return tomllib.load(stream)
     except FileNotFoundError:
-        raise ConfigError(str(path), "no such config file") from None
+        raise ConfigError(shown, "no such config file") from None
+    except IsADirectoryError:
+        raise ConfigError(shown, "is a folder, not a config file") from None
+    except UnicodeDecodeError as error:
+        raise ConfigError(shown, f"not UTF-8 text (byte {error.start}: {error.reason}); a config is a UTF-8 TOML "
+                                 "file") from None
     except tomllib.TOMLDecodeError as error:
-        raise ConfigError(str(path), f"not valid TOML: {error}") from None
+        raise ConfigError(shown, f"not valid TOML: {error}") from None
+    except RecursionError:
+        raise ConfigError(shown, "not a usable config: nested too deeply") from None
+    except (OSError, ValueError) as error:
+        raise ConfigError(shown, f"cannot read the config: {getattr(error, 'strerror', None) or error}") from None
 
 
 def default_raw() -> dict[str, Any]:
@@ -705,6 +859,12 @@ def default_raw() -> dict[str, Any]:
 
 
 def load(path: str | Path | None = None, *, overrides: list[str] | None = None) -> ExperimentConfig:
-    """Read, override and validate a config (the embedded paper experiment when ``path`` is None)."""
+    """Read, override and validate a config (the embedded paper experiment when ``path`` is None).
+
+    An override of a base key (``run.iterations=2``) applies to every case, over the case's own value; one of a
+    case's key (``cases.reset.run.iterations=2``) to that case only.
+    """
     raw = default_raw() if path is None else read_toml(path)
-    return resolve(apply_overrides(raw, overrides or []))
+    assignments = overrides or []
+    return resolve(apply_overrides(raw, assignments), overrides=base_overrides(assignments),
+                   base_dir=None if path is None else Path(path).resolve().parent)

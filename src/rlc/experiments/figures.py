@@ -1,0 +1,152 @@
+"""Which figures a run draws, drawn in a separate process while the next case simulates.
+
+``--figures default`` draws the summary page and each case's maximum-error figure (the paper's Figures 1–4);
+``--figures all`` adds the tracking, memory and evaluation figures; ``--figures none`` draws none (``rlc plot``
+draws any of them later from the saved results). The figures of a case are drawn by one worker process as soon
+as the case's record is saved, so on two cores drawing overlaps the simulation of the next case; the figures are
+built in a temporary folder and renamed onto ``figures/`` when all are drawn.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import multiprocessing
+import os
+import shutil
+import signal
+from pathlib import Path
+
+from rlc.atomic import deferred_interrupts
+from rlc.experiments.rundir import publish_folder, stage_folder
+
+FIGURE_SETS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "default": ("max_error",),
+    "all": ("max_error", "tracking", "memory", "evaluation"),
+}
+
+
+def _draw_case(record: str, case: str, folder: str, kinds: tuple[str, ...]) -> list[str]:
+    from rlc.experiments.plots import plot_case
+
+    return [str(path) for path in plot_case(record, case, folder, kinds)]
+
+
+def _draw_summary(out_dir: str, names: list[str], folder: str) -> str:
+    from rlc.experiments.plots import plot_cases_summary
+
+    return str(plot_cases_summary(out_dir, names, folder))
+
+
+def _warm_up() -> None:
+    """Import matplotlib and the plotting module in the worker before the first case lands."""
+    import rlc.experiments.plots  # noqa: F401
+
+
+class FigureDrawer:
+    """Draws the figures of a run's cases (:data:`FIGURE_SETS`), in a worker process if ``parallel``.
+
+    :meth:`submit` each case as it is saved, then :meth:`finish` (waits, draws the summary, puts
+    ``figures/`` in place) and :meth:`close`.
+    """
+
+    def __init__(self, which: str = "default", *, parallel: bool = True, workers: int | None = None) -> None:
+        if which not in FIGURE_SETS:
+            raise ValueError(f"unknown figure set {which!r}; choose one of {sorted(FIGURE_SETS)}")
+        self.kinds = FIGURE_SETS[which]
+        self.which = which
+        self._parallel = parallel and which != "none"
+        self._workers = workers if workers is not None else max(1, min(2, (os.cpu_count() or 2) - 1))
+        self._pool: concurrent.futures.ProcessPoolExecutor | None = None
+        self._futures: list[concurrent.futures.Future] = []
+        self._staging: Path | None = None
+        self._parent: Path | None = None
+
+    def count(self, n_cases: int) -> int:
+        """How many figures at most this set draws for ``n_cases`` cases."""
+        return 0 if self.which == "none" else n_cases * len(self.kinds) + 1
+
+    def _start(self) -> concurrent.futures.ProcessPoolExecutor:
+        """The worker, started with Ctrl-C ignored (the run decides what an interrupt means, not a worker)."""
+        if self._pool is None:
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                self._pool = concurrent.futures.ProcessPoolExecutor(
+                    max_workers=self._workers,
+                    mp_context=multiprocessing.get_context("spawn"))
+                self._pool.submit(_warm_up)
+            finally:
+                signal.signal(signal.SIGINT, previous)
+        return self._pool
+
+    def start(self) -> None:
+        """Start the worker now (it imports matplotlib while the first case simulates)."""
+        if self._parallel:
+            self._start()
+
+    def _folder(self, parent: Path) -> Path:
+        if self._staging is None or self._parent != parent:
+            self._staging, self._parent = stage_folder(parent, "figures"), parent
+        return self._staging
+
+    def submit(self, parent: Path, case: str) -> None:
+        """Draw the figures of ``case`` (saved in ``parent/case``) in the worker, or later in :meth:`finish`."""
+        if not self.kinds:
+            return
+        folder = self._folder(parent)
+        arguments = (str(parent / case / "trials.h5"), case, str(folder), self.kinds)
+        if self._parallel:
+            self._futures.append(self._start().submit(_draw_case, *arguments))
+        else:
+            self._futures.append(_Done(_draw_case(*arguments)))
+
+    def finish(self, parent: Path, names: list[str]) -> None:
+        """Draw what is missing, wait for the worker, draw the summary, and put ``figures/`` in place."""
+        if self.which == "none":
+            return
+        folder = self._folder(parent)
+        submitted = len(self._futures)
+        if submitted == 0:
+            for case in names:
+                self.submit(parent, case)
+        if self._parallel:
+            self._futures.append(self._start().submit(_draw_summary, str(parent), list(names), str(folder)))
+        else:
+            self._futures.append(_Done(_draw_summary(str(parent), list(names), str(folder))))
+        for future in self._futures:
+            future.result()
+        with deferred_interrupts():
+            publish_folder(folder, parent / "figures")
+        self._staging = None
+        self._futures = []
+
+    def close(self) -> None:
+        """Stop the worker (cancelling what it has not drawn) and remove an unpublished figures folder."""
+        if self._pool is not None:
+            pending = [future for future in self._futures if not future.done()]
+            for future in pending:
+                future.cancel()
+            if pending:  # interrupted or failed: do not wait for figures nobody will see
+                for process in list(getattr(self._pool, "_processes", {}).values()):
+                    process.terminate()
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        if self._staging is not None and self._staging.exists():
+            shutil.rmtree(self._staging, ignore_errors=True)
+        self._staging = None
+
+
+class _Done:
+    """A finished result with the interface of a future."""
+
+    def __init__(self, value: object) -> None:
+        self._value = value
+
+    def result(self) -> object:
+        return self._value
+
+    def cancel(self) -> bool:
+        return False
+
+    def done(self) -> bool:
+        return True
