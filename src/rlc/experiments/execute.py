@@ -248,6 +248,7 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
     from rlc.experiments.figures import FigureDrawer
 
     drawer = FigureDrawer(figures)
+    drawer.start()
 
     def finish_run(folder: Path, names: list[str]) -> None:
         if on_phase is not None:

@@ -7,6 +7,8 @@ whose feedback alone is beyond what its sampling period supports, gets a warning
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,7 +34,7 @@ def check_case(name: str, setup: CaseSetup) -> GainCheck:
     ts = setup.options.sample_period
     reference = reference_samples(setup.trajectory, np.arange(setup.n_samples + 1) * ts, setup.plant.order)
     delay = loop_delay(setup)
-    analysis = law.gain_analysis(setup.partition, reference, sample_period=ts, delay=delay)
+    analysis = _analysis(law, setup.partition, reference, ts, delay)
     if analysis is None:
         return GainCheck(f"{name}: no sampled-data gain check (the partition knows no nominal inertia)", ())
     limit = analysis.feedback_limit if law.learning_law == "none" else analysis.beta_ff_limit()
@@ -58,6 +60,23 @@ def check_case(name: str, setup: CaseSetup) -> GainCheck:
             warnings.append(f"{key}.beta_fb = {law.beta_fb:g} exceeds the predicted sampled-data limit "
                             f"{analysis.beta_fb_limit:.3g} at T_s = {ts * 1e3:g} ms")
     return GainCheck(line, tuple(warnings))
+
+
+_ANALYSES: dict[tuple, object] = {}
+"""Analyses already made, by what they depend on (cases of one config often share them)."""
+
+
+def _analysis(law: RLCGains, partition, reference: np.ndarray, ts: float, delay: float):
+    """``law.gain_analysis`` of this task, once per (the gains it reads, partition, reference, T_s, delay) for
+    partitions that are dataclasses (whose ``repr`` is their value)."""
+    if not dataclasses.is_dataclass(partition):
+        return law.gain_analysis(partition, reference, sample_period=ts, delay=delay)
+    gains = (law.is_pd, law.beta_ff, law.beta_fb, law.switching == "sgn" or law.boundary_layer, law.robust_part)
+    key = (gains, repr(partition), hashlib.sha256(np.ascontiguousarray(reference).tobytes()).hexdigest(), ts,
+           delay)
+    if key not in _ANALYSES:
+        _ANALYSES[key] = law.gain_analysis(partition, reference, sample_period=ts, delay=delay)
+    return _ANALYSES[key]
 
 
 def loop_delay(setup: CaseSetup) -> float:
