@@ -45,7 +45,8 @@ def small_run(tmp_path_factory) -> tuple[Path, Path]:
     config = folder / "small.toml"
     config.write_text(SMALL)
     out = folder / "out"
-    done = subprocess.run([RLC, "run", str(config), "--out", str(out), "--quiet"], capture_output=True, text=True)
+    done = subprocess.run([RLC, "run", str(config), "--out", str(out), "--quiet", "--figures", "all"],
+                          capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     return config, out
 
@@ -93,10 +94,11 @@ def test_hdf5_layout(small_run):
         assert f.attrs["mode"] == "reset" and f.attrs["rlc_version"] == "0.1.0"
         assert f.attrs["sample_period_s"] == 1e-3 and f.attrs["n_samples"] == 1000
         assert f.attrs["next_iteration"] == 4 and f.attrs["status"] == "completed"
-        shapes = {name: f[name].shape for name in ("iteration", "time", "x", "x_desired", "sigma", "u", "memory",
-                                                   "memory_final", "final_state", "gamma_true")}
-        assert shapes == {"iteration": (4,), "time": (4, 1001), "x": (4, 1001, 4), "x_desired": (4, 1001, 4),
-                          "sigma": (4, 1001, 2), "u": (4, 1000, 2), "memory": (4, 1000, 15),
+        shapes = {name: f[name].shape for name in ("iteration", "period_start", "sample_times", "reference", "x",
+                                                   "sigma", "u", "memory", "memory_final", "final_state",
+                                                   "gamma_true")}
+        assert shapes == {"iteration": (4,), "period_start": (4,), "sample_times": (1001,), "reference": (1001, 6),
+                          "x": (4, 1001, 4), "sigma": (4, 1001, 2), "u": (4, 1000, 2), "memory": (4, 1000, 15),
                           "memory_final": (1000, 15), "final_state": (4,), "gamma_true": (1000, 15)}
         assert f["u"].attrs["units"] == "N*m" and f["x"].attrs["units"] == "rad, rad/s"
         assert all(str(f[name].attrs["units"]).isascii() for name in f if name != "metrics")
@@ -105,11 +107,14 @@ def test_hdf5_layout(small_run):
         np.testing.assert_array_equal(f["memory"][0], 0.0)  # v_0 = 0
         # the memory of iteration i+1 is what iteration i left
         np.testing.assert_array_equal(f["memory"][3], f["memory"][3])
-        x, xd = f["x"][()], f["x_desired"][()]
-        np.testing.assert_allclose(f["metrics"]["max_abs_e"][()], np.abs(xd[:, :, :2] - x[:, :, :2]).max(axis=1))
+        x, xd = f["x"][()], f["reference"][:, :4]
+        np.testing.assert_allclose(f["metrics"]["max_abs_e"][()], np.abs(xd[None, :, :2] - x[:, :, :2]).max(axis=1))
     with h5py.File(out / "repetitive" / "trials.h5", "r") as f:
-        np.testing.assert_allclose(f["time"][2, 0], 2.0)  # the clock runs on in repetitive mode
+        np.testing.assert_allclose(f["period_start"][2], 2.0)  # the clock runs on in repetitive mode
         np.testing.assert_array_equal(f["x"][1, 0], f["x"][0, -1])  # continuous state
+    saved = read_case(out / "repetitive" / "trials.h5")  # per-trial time and x_desired rebuilt on reading
+    np.testing.assert_allclose(saved["time"][2], 2.0 + np.arange(1001) * 1e-3)
+    assert saved["x_desired"].shape == (3, 1001, 4)
 
 
 def test_plot_recreates_figures_without_simulating(small_run, tmp_path, monkeypatch):
@@ -146,8 +151,8 @@ def test_resume_continues_where_the_memory_left_off(tmp_path, mode):
                                  "--resume", str(head), *base])
     assert result.exit_code == 0, result.output
     resumed, reference = read_metrics(tail / "main" / "metrics.csv"), read_metrics(whole / "main" / "metrics.csv")
-    np.testing.assert_array_equal(resumed["iteration"], [3, 4])
-    np.testing.assert_allclose(resumed["max_abs_e"], reference["max_abs_e"][3:], rtol=1e-12)
+    np.testing.assert_array_equal(resumed["iteration"], [0, 1, 2, 3, 4])  # the whole history, old and new
+    np.testing.assert_allclose(resumed["max_abs_e"], reference["max_abs_e"], rtol=1e-12)
     np.testing.assert_allclose(read_case(tail / "main" / "trials.h5")["memory_final"],
                                read_case(whole / "main" / "trials.h5")["memory_final"], rtol=1e-12, atol=1e-13)
 
@@ -165,7 +170,7 @@ def test_resume_refuses_another_trajectory(tmp_path):
     result = runner.invoke(app, ["run", "examples/minimal.toml", "--out", str(tmp_path / "third"), "--quiet",
                                  "--set", "run.sample_period_s=0.002", "--resume", str(first)])
     assert result.exit_code == 2
-    assert "memory has shape (1000, 15), this case needs (500, 15)" in result.output
+    assert "memory has shape (1000, 15), this case's controller needs (500, 15)" in " ".join(result.output.split())
 
 
 BAD_CONFIGS = [
@@ -270,8 +275,9 @@ def test_ctrl_c_on_the_real_command(tmp_path):
     config.write_text('name = "long"\n[run]\niterations = 100000\nkeep_every = 0\n')
     process = subprocess.Popen([RLC, "run", str(config), "--out", str(tmp_path / "out"), "--quiet"],
                                stderr=subprocess.PIPE, text=True)
-    line = process.stderr.readline()
-    assert "running case main" in line
+    lines = [process.stderr.readline(), process.stderr.readline()]
+    assert lines[0].strip() == "main: reset, 100000 iteration(s)"  # the effective iterations, before running
+    assert "running case main" in lines[1]
     time.sleep(3.0)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=120)

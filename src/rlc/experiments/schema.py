@@ -683,6 +683,12 @@ def _format_validation(prefix: str, error: ValidationError) -> ConfigError:
     return ConfigError(path, reason)
 
 
+def _key_text(name: Any) -> str:
+    """A key as shown in a key path: as written, control characters escaped, at most 60 characters."""
+    text = repr(str(name))[1:-1]
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _short(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 120 else text[:117] + "..."
@@ -780,7 +786,7 @@ def _resolve(raw: dict[str, Any], overrides: list[tuple[list[str], Any]], base_d
     allowed = {"name", "description", "seed", "cases", *SECTIONS}
     for name in raw:
         if name not in allowed:
-            raise ConfigError(_short(name), f"unknown key{_suggest(name, allowed)}; the top level takes "
+            raise ConfigError(_key_text(name), f"unknown key{_suggest(name, allowed)}; the top level takes "
                                             f"{sorted(allowed)}")
     base = {name: raw[name] for name in SECTIONS if name in raw}
     for name, value in base.items():
@@ -792,13 +798,13 @@ def _resolve(raw: dict[str, Any], overrides: list[tuple[list[str], Any]], base_d
     cases: dict[str, CaseConfig] = {}
     for name, override in cases_raw.items():
         if not isinstance(name, str) or not CASE_NAME.match(name):
-            raise ConfigError(f"cases.{_short(name)}", "a case name is a plain folder name: letters, digits, '_', '-' "
+            raise ConfigError(f"cases.{_key_text(name)}", "a case name is a plain folder name: letters, digits, '_', '-' "
                                                        "and '.', up to 100, starting with a letter or digit")
         if not isinstance(override, dict):
             raise ConfigError(f"cases.{name}", "must be a table")
         for section in override:
             if section not in SECTIONS:
-                raise ConfigError(f"cases.{name}.{_short(section)}",
+                raise ConfigError(f"cases.{name}.{_key_text(section)}",
                                   f"unknown key{_suggest(section, SECTIONS)}; a case overrides {list(SECTIONS)}")
         merged = _apply_to_case(_deep_merge(base, override, top=True), base, overrides, f"cases.{name}")
         try:
@@ -833,7 +839,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file; any problem (missing, a folder, not UTF-8, bad syntax, nested too deeply) becomes a
     :class:`ConfigError` naming the file and, for syntax, the line."""
     path = Path(path)
-    shown = _short(str(path))
+    shown = _key_text(path) if len(str(path)) <= 60 else str(path)
     try:
         with path.open("rb") as stream:
             return tomllib.load(stream)
