@@ -12,6 +12,7 @@ Imports are lazy: ``rlc --version`` and ``rlc config ...`` load neither the comp
 
 from __future__ import annotations
 
+import functools
 import time
 from pathlib import Path
 
@@ -30,6 +31,29 @@ console = Console(stderr=True)
 EXIT_DIVERGED, EXIT_WRITE_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 1, 2, 130
 FIGURES_HELP = "Figures to draw: 'default' (summary and each case's max error), 'all' (also tracking, memory, " \
                "evaluation) or 'none'."
+
+
+INTERRUPTED = {"reported": False}
+"""Whether a command already said that Ctrl-C stopped it (the entry point says it otherwise)."""
+
+
+def _interruptible(command):
+    """A command that, on a Ctrl-C it does not handle itself, says so and exits 130 (no traceback)."""
+
+    @functools.wraps(command)
+    def wrapper(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except KeyboardInterrupt:
+            _interrupted("interrupted (Ctrl-C) before anything was written")
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+
+    return wrapper
+
+
+def _interrupted(message: str) -> None:
+    INTERRUPTED["reported"] = True
+    _say(message)
 
 
 def _say(message: str, *, style: str = "") -> None:
@@ -176,6 +200,7 @@ def _check_figures(figures: str) -> None:
 
 
 @app.command()
+@_interruptible
 def run(
     config: Path = typer.Argument(None, help="Experiment config (TOML); the paper's experiment if omitted."),
     out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>; --resume's folder "
@@ -226,15 +251,15 @@ def _report_outcome(outcome, folder: Path) -> None:
     if outcome.state:
         _say(outcome.state)
     if outcome.interrupted:
-        _say("interrupted (Ctrl-C): " + ("the figures were not all drawn" if not outcome.statuses or
-                                         "interrupted" not in outcome.statuses.values() else
-                                         "the iterations completed before it are saved"))
+        _interrupted("interrupted (Ctrl-C): " + ("the iterations completed before it are saved"
+                                                 if outcome.cases_interrupted else "the figures were not all drawn"))
         raise typer.Exit(EXIT_INTERRUPTED)
     if outcome.diverged:
         raise typer.Exit(EXIT_DIVERGED)
 
 
 @app.command()
+@_interruptible
 def compare(
     config: Path = typer.Argument(None, help="Comparison config (TOML); the embedded one if omitted."),
     out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>)."),
@@ -264,10 +289,12 @@ def compare(
     if outcome.state:
         _say(outcome.state)
     if outcome.interrupted:
+        _interrupted("interrupted (Ctrl-C): the cases completed before it are saved")
         raise typer.Exit(EXIT_INTERRUPTED)
 
 
 @app.command()
+@_interruptible
 def plot(
     directory: Path = typer.Argument(..., help="An output folder of `rlc run` or `rlc compare`."),
     figures: str = typer.Option("all", "--figures", help=FIGURES_HELP),
@@ -289,6 +316,7 @@ def plot(
 
 
 @config_app.command("show")
+@_interruptible
 def config_show(
     config: Path = typer.Argument(None, help="Config to resolve; the embedded paper experiment if omitted."),
     assignments: list[str] = typer.Option([], "--set", help="Override a key before resolving."),
@@ -298,6 +326,7 @@ def config_show(
 
 
 @config_app.command("check")
+@_interruptible
 def config_check(
     config: Path = typer.Argument(..., help="Config to check."),
     assignments: list[str] = typer.Option([], "--set", help="Override a key before checking."),
@@ -315,6 +344,7 @@ def config_check(
 
 
 @config_app.command("schema")
+@_interruptible
 def config_schema() -> None:
     """Print every config key with its type, default, unit and description (Markdown, from the schema)."""
     from rlc.experiments.reference import reference_markdown

@@ -259,7 +259,7 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
     try:
         return run_cases(config, out_dir, resume_dir=resume_dir, progress=progress, setups=setups,
                          overwrite=overwrite, resume_anyway=resume_anyway, finish=finish_run,
-                         after_case=drawer.submit)
+                         after_case=drawer.submit, report=lambda folder, names: finish_report(folder, names, config))
     finally:
         drawer.close()
 
@@ -267,9 +267,11 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
 def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str | Path | None = None,
               progress: Progress | None = None, setups: dict[str, CaseSetup] | None = None,
               overwrite: bool = False, resume_anyway: bool = False, finish: Finish | None = None,
-              after_case: Callable[[Path, str], None] | None = None) -> Outcome:
+              after_case: Callable[[Path, str], None] | None = None, report: Finish | None = None) -> Outcome:
     """Validate, plan and run every case as one transaction: ``config.toml``, the case folders, then
-    ``finish(folder, names)`` (figures and report, if given) and ``summary.json``.
+    ``finish(folder, names)`` (figures and report, if given) and ``summary.json``. ``after_case(folder, name)``
+    is called as each case is saved; ``report(folder, names)`` writes the report alone when Ctrl-C stopped the
+    run before or during ``finish``.
 
     Raises
     ------
@@ -301,19 +303,11 @@ def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str 
                 finish(folder.work, names)
             except KeyboardInterrupt:
                 outcome.figures_interrupted = True
-        with deferred_interrupts():
-            if outcome.cases_interrupted and finish is not None:
-                finish_report(folder.work, names, config)
-            cases = {name: case_summary(data, _verdict(data)) for name, data in _records(folder.work, names)}
-            write_summary(folder.work, start_utc=started_utc, cases=cases, revision=revision,
-                          interrupted=outcome.cases_interrupted)
-            if outcome.cases_interrupted and folder.replace:
-                kept = folder.abandon()
-                outcome.state = (f"{out_path} still holds the previous run, unchanged; this interrupted run is "
-                                 f"saved in {kept} (continue it with --resume {kept})")
-            else:
-                folder.commit()
-                outcome.state = _state_line(out_path, outcome, names, config)
+        try:
+            with deferred_interrupts():
+                _close_run(config, folder, outcome, names, report, started_utc, revision)
+        except KeyboardInterrupt:
+            pass  # Ctrl-C while the run's last files were written: they are written; nothing is left to stop
     except KeyboardInterrupt:
         folder.discard()
         raise
@@ -324,6 +318,24 @@ def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str 
     finally:
         folder.close()
     return outcome
+
+
+def _close_run(config: ExperimentConfig, folder: RunFolder, outcome: Outcome, names: list[str],
+               report: Finish | None, started_utc: str, revision: str | None) -> None:
+    """The report of an interrupted run, ``summary.json``, and the run put in place (or kept aside)."""
+    out_path = folder.path
+    if outcome.interrupted and report is not None:
+        report(folder.work, names)
+    cases = {name: case_summary(data, _verdict(data)) for name, data in _records(folder.work, names)}
+    write_summary(folder.work, start_utc=started_utc, cases=cases, revision=revision,
+                  interrupted=outcome.cases_interrupted)
+    if outcome.cases_interrupted and folder.replace:
+        kept = folder.abandon()
+        outcome.state = (f"{out_path} still holds the previous run, unchanged; this interrupted run is saved in "
+                         f"{kept} (continue it with --resume {kept})")
+    else:
+        folder.commit()
+        outcome.state = _state_line(out_path, outcome, names, config)
 
 
 def _run_all(config: ExperimentConfig, setups: dict[str, CaseSetup], plans: dict[str, CasePlan],

@@ -643,6 +643,10 @@ _UNION_TAGS = {"two_link", "normal_form", "serial", "sine_cubed", "fourier", "rl
                "adaptive"}
 
 
+_UNION_MEMBER = re.compile(r"^((list|dict|literal|tuple|function-\w+|tagged-union|union)\[.*|float|int|str|bool|none)$")
+"""Names pydantic gives the members of a union in an error's location: not part of the key path."""
+
+
 def _model_at(path: tuple[Any, ...]) -> type[BaseModel] | None:
     """The pydantic model whose keys are valid at ``path`` (tags of unions included), if any."""
     models: dict[str, type[BaseModel]] = {
@@ -660,8 +664,9 @@ def _model_at(path: tuple[Any, ...]) -> type[BaseModel] | None:
 def _format_validation(prefix: str, error: ValidationError) -> ConfigError:
     first = error.errors()[0]
     loc = tuple(first["loc"])
-    shown = [str(part) for i, part in enumerate(loc)
-             if not (i > 0 and str(loc[i - 1]) in KIND_SECTIONS and str(part) in _UNION_TAGS)]
+    shown = [_key_text(part) for i, part in enumerate(loc)
+             if not (i > 0 and str(loc[i - 1]) in KIND_SECTIONS and str(part) in _UNION_TAGS)
+             and not _UNION_MEMBER.match(str(part))]
     path = ".".join([prefix, *shown]).strip(".")
     if first["type"] == "union_tag_invalid":
         context = first.get("ctx", {})
