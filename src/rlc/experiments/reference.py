@@ -95,7 +95,7 @@ def reference_markdown() -> str:
              "| `cases` | table of tables | one case `main` | | `[cases.<name>]`: any of the sections below, "
              "overriding the base for that case |", ""]
     for section, model in SECTION_MODELS:
-        doc = (model.__doc__ or "").strip().splitlines()[0]
+        doc = " ".join((model.__doc__ or "").strip().split("\n\n")[0].split()).replace("``", "`")
         lines += [f"#### {_title(section, model)}", "", doc, "", *header, *_rows(model), ""]
     return "\n".join(lines)
 
