@@ -28,6 +28,7 @@ from rlc.atomic import atomic_path, write_text  # noqa: E402
 from rlc.experiments.schema import (  # noqa: E402
     SECTIONS, ConfigError, ExperimentConfig, apply_overrides, base_overrides, read_toml, resolve,
 )
+from rlc.experiments.plots import COLOURS, curve_styles  # noqa: E402
 from rlc.experiments.storage import read_case  # noqa: E402
 
 COLUMNS = ("scenario", "controller", "final_max_abs_e1", "final_max_abs_e2", "first_below_epsilon",
@@ -163,18 +164,22 @@ def plot_comparison(rows: list[dict[str, Any]], comparison: Comparison, path: Pa
     columns = min(3, count)
     lines = (count + columns - 1) // columns
     figure, axes = plt.subplots(lines, columns, figsize=(5.4 * columns, 3.8 * lines), squeeze=False)
-    colours = plt.get_cmap("tab10")
     for index, scenario in enumerate(comparison.scenarios):
         axis = axes[index // columns, index % columns]
-        for k, controller in enumerate(comparison.controllers):
+        curves, status = {}, {}
+        for controller in comparison.controllers:
             row = next((r for r in rows if r["scenario"] == scenario and r["controller"] == controller), None)
             if row is None or len(row["worst"]) == 0:
                 continue
-            style = "--" if row["status"] == "diverged" else "-"
-            axis.semilogy(row["iterations"], row["worst"], style, color=colours(k % 10), linewidth=1.2,
-                          label=controller + (" (diverged)" if row["status"] == "diverged" else ""))
+            curves[controller], status[controller] = (row["iterations"], row["worst"]), row["status"]
             epsilon = row["epsilon"]
-        axis.axhline(epsilon, color="k", linestyle=":", linewidth=0.9)
+        styles = curve_styles(curves)
+        for controller, (x, y) in curves.items():
+            style = dict(styles[controller], color=COLOURS[list(comparison.controllers).index(controller) % 10])
+            if status[controller] == "diverged":
+                style.update(linestyle=":", label=style["label"] + " (diverged)")
+            axis.semilogy(x, y, **style)
+        axis.axhline(epsilon, color="0.4", linestyle=(0, (1, 2)), linewidth=0.9)
         axis.set_title(scenario)
         axis.set_xlabel("iteration")
         axis.set_ylabel("max over joints of max |e_j| (rad)")
@@ -184,12 +189,18 @@ def plot_comparison(rows: list[dict[str, Any]], comparison: Comparison, path: Pa
     handles, labels = [], []
     for axis in axes.flat:
         for handle, label in zip(*axis.get_legend_handles_labels()):
-            label = label.replace(" (diverged)", "")
+            label = label.replace(" (diverged)", "").split(" (= ")[0]
             if label not in labels:
                 handles.append(handle)
                 labels.append(label)
     figure.legend(handles, labels, loc="lower center", ncol=min(5, len(labels)), bbox_to_anchor=(0.5, 0.0))
-    figure.suptitle("Error against iteration for every controller, per scenario (dotted: ε; dashed: diverged)")
+    for axis in axes.flat:
+        if axis.get_legend_handles_labels()[0]:
+            twins = [label for label in axis.get_legend_handles_labels()[1] if " (= " in label]
+            if twins:
+                axis.text(0.98, 0.02, "\n".join(twins), transform=axis.transAxes, ha="right", va="bottom", fontsize=7)
+    figure.suptitle("Error against iteration for every controller, per scenario (grey dotted: ε; dotted: diverged; "
+                    "a line equal to another is named in the corner)")
     figure.tight_layout(rect=(0, 0.06, 1, 0.97))
     with atomic_path(path) as temporary:
         figure.savefig(temporary, dpi=100, format="png", bbox_inches="tight")

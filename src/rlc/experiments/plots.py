@@ -148,7 +148,7 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     axes[1].yaxis.set_major_locator(matplotlib.ticker.SymmetricalLogLocator(
         base=10, linthresh=threshold, subs=[1.0]))
     axes[1].yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
-    _thin_ticks(axes[1], 9)
+    _thin_ticks(axes[1], 9, keep_out=3.0 * threshold)
     axes[1].set_ylabel("ΔE_i")
     axes[1].set_xlabel(axis_name)
     violated = m["dE"] > m["dE_bound"]
@@ -162,24 +162,46 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     return _save(figure, folder / f"{case}_evaluation.png")
 
 
-def _thin_ticks(axis, count: int) -> None:
-    """Keep at most ``count`` major y ticks (every second one, or third, ...), always including 0."""
-    ticks = [t for t in axis.get_yticks() if axis.get_ylim()[0] <= t <= axis.get_ylim()[1]]
+LINE_STYLES = ("-", (0, (5, 2)), (0, (6, 2, 1.5, 2)))
+"""Solid, dashed, dash-dotted: nearly equal curves of different styles both show (dotted means ε or diverged)."""
+COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#000000", "#bcbd22",
+           "#17becf")
+"""Matplotlib's tab10 with black for its grey (a grey line is hard to see on the grid)."""
+
+
+def curve_styles(curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, dict]:
+    """Line options per named curve: a colour and a line style each (so nearly equal curves both show), and for a
+    curve equal to an earlier one a thinner line and ``(= other)`` in its label, so that no curve hides another
+    without saying so."""
+    styles: dict[str, dict] = {}
+    seen: list[tuple[str, np.ndarray, np.ndarray]] = []
+    for index, (name, (x, y)) in enumerate(curves.items()):
+        twin = next((other for other, ox, oy in seen if len(ox) == len(x) and np.array_equal(ox, x)
+                     and np.allclose(oy, y, rtol=1e-9, atol=0.0)), None)
+        styles[name] = {"color": COLOURS[index % 10], "linestyle": LINE_STYLES[index % 3],
+                        "linewidth": 1.0 if twin else 1.4, "label": f"{name} (= {twin})" if twin else name}
+        seen.append((name, np.asarray(x), np.asarray(y)))
+    return styles
+
+
+def _thin_ticks(axis, count: int, *, keep_out: float = 0.0) -> None:
+    """Keep at most ``count`` major y ticks (every second one, or third, ...), always 0, none with
+    ``0 < |tick| < keep_out`` (they would crowd 0 on a symmetric log scale)."""
+    low, high = axis.get_ylim()
+    ticks = [t for t in axis.get_yticks() if low <= t <= high and not 0 < abs(t) < keep_out]
     step = max(1, -(-len(ticks) // count))
-    if step > 1:
-        zero = min(range(len(ticks)), key=lambda i: abs(ticks[i]))
-        axis.set_yticks([t for i, t in enumerate(ticks) if (i - zero) % step == 0])
+    zero = min(range(len(ticks)), key=lambda i: abs(ticks[i])) if ticks else 0
+    axis.set_yticks([t for i, t in enumerate(ticks) if (i - zero) % step == 0])
 
 
 def plot_summary(cases: dict[str, dict], folder: Path) -> Path:
     """All cases on one page: the worst joint's max error against iteration."""
     figure, axis = plt.subplots(figsize=(8, 4.5), layout="constrained")
-    colours = plt.get_cmap("tab10")
-    for index, (case, data) in enumerate(cases.items()):
-        m = data["metrics"]
-        if len(m["iteration"]):
-            axis.semilogy(m["iteration"], m["max_abs_e"].max(axis=1), "-", color=colours(index % 10), label=case,
-                          linewidth=1.3)
+    curves = {case: (data["metrics"]["iteration"], data["metrics"]["max_abs_e"].max(axis=1))
+              for case, data in cases.items() if len(data["metrics"]["iteration"])}
+    for case, (x, y) in curves.items():
+        style = curve_styles(curves)[case]
+        axis.semilogy(x, y, **style)
     epsilons = sorted({data["attrs"]["epsilon"] for data in cases.values()})
     for k, epsilon in enumerate(epsilons):
         axis.axhline(epsilon, color="0.35", linestyle=(0, (1, 2)), linewidth=1.2,
