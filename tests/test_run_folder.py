@@ -5,6 +5,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import stat
 import subprocess
 import sys
@@ -207,7 +208,8 @@ def test_a_real_full_disk_exits_1_without_a_crash_and_never_mixes_runs(tmp_path,
     for case in ("first", "second"):
         if (out / case).exists():
             assert _consistent(out / case) == 20
-    # a smaller run fits; replacing it with one that does not fit leaves it whole
+    # a smaller run fits (once the first one is gone); replacing it with one that does not fit leaves it whole
+    shutil.rmtree(out)
     small = _config(tmp_path, TWO_CASES, "small.toml")
     fresh = small_tmpfs / "fresh"
     assert subprocess.run([RLC, "run", str(small), "--out", str(fresh), "--quiet", "--figures", "none"],

@@ -218,25 +218,37 @@ def run(
 ) -> None:
     """Run every case of an experiment; write config.toml, <case>/, figures/, report.md and summary.json."""
     _check_figures(figures)
+    from rlc.experiments.figures import FigureDrawer
+
+    drawer = FigureDrawer(figures)
+    try:
+        _run_command(config, out, assignments, resume, resume_anyway, overwrite, drawer, quiet, strict)
+    finally:
+        drawer.close()
+
+
+def _run_command(config, out, assignments, resume, resume_anyway, overwrite, drawer, quiet, strict) -> None:
     experiment = _load(config, assignments)
     setups = _validate(experiment)
+    drawer.start()  # the worker's imports overlap the gain check
     _gain_checks(setups, strict=strict, show=False)
     folder = out if out is not None else resume if resume is not None else Path("runs") / experiment.name
     plans = _plan(experiment, setups, resume, resume_anyway)
     _print_plan(experiment, plans)
     outcome = _run_experiment(experiment, setups, folder, resume=resume, anyway=resume_anyway, overwrite=overwrite,
-                              figures=figures, quiet=quiet)
+                              drawer=drawer, quiet=quiet)
     _report_outcome(outcome, folder)
 
 
-def _run_experiment(experiment, setups, folder: Path, *, resume, anyway, overwrite, figures, quiet):
+def _run_experiment(experiment, setups, folder: Path, *, resume, anyway, overwrite, drawer, quiet):
     from rlc.experiments.execute import run_experiment
 
     started = time.perf_counter()
 
     def work(progress, phase):
         return run_experiment(experiment, folder, resume_dir=resume, progress=progress, setups=setups,
-                              overwrite=overwrite, resume_anyway=anyway, figures=figures, on_phase=phase)
+                              overwrite=overwrite, resume_anyway=anyway, figures=drawer.which, on_phase=phase,
+                              drawer=drawer)
 
     outcome = _run_with_progress(work, quiet, _units(setups))
     _say(f"finished in {time.perf_counter() - started:.1f} s")

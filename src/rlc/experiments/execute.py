@@ -241,13 +241,14 @@ def run_case(name: str, case: CaseConfig, setup: CaseSetup, folder: RunFolder, p
 def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str | Path | None = None,
                    progress: Progress | None = None, setups: dict[str, CaseSetup] | None = None,
                    overwrite: bool = False, resume_anyway: bool = False, figures: str = "default",
-                   on_phase: Callable[[str], None] | None = None) -> Outcome:
+                   on_phase: Callable[[str], None] | None = None, drawer=None) -> Outcome:
     """Validate, run and save every case, then draw figures and write ``report.md`` and ``summary.json``.
     ``setups`` are the cases already built by :func:`validate` (built here otherwise); ``figures`` is
-    ``default``, ``all`` or ``none`` (:data:`rlc.experiments.figures.FIGURE_SETS`)."""
+    ``default``, ``all`` or ``none`` (:data:`rlc.experiments.figures.FIGURE_SETS`); ``drawer`` a
+    :class:`~rlc.experiments.figures.FigureDrawer` already started for them (one is made otherwise)."""
     from rlc.experiments.figures import FigureDrawer
 
-    drawer = FigureDrawer(figures)
+    drawer = FigureDrawer(figures) if drawer is None else drawer
     drawer.start()
 
     def finish_run(folder: Path, names: list[str]) -> None:

@@ -26,6 +26,11 @@ FIGURE_SETS: dict[str, tuple[str, ...]] = {
 }
 
 
+_START_METHOD = "spawn"
+"""How the worker starts: a fresh interpreter (never a fork of a process that may run a progress-bar thread);
+started early (:meth:`FigureDrawer.start`), its imports overlap the run's own."""
+
+
 def _draw_case(record: str, case: str, folder: str, kinds: tuple[str, ...]) -> list[str]:
     from rlc.experiments.plots import plot_case
 
@@ -73,7 +78,7 @@ class FigureDrawer:
             try:
                 self._pool = concurrent.futures.ProcessPoolExecutor(
                     max_workers=self._workers,
-                    mp_context=multiprocessing.get_context("spawn"))
+                    mp_context=multiprocessing.get_context(_START_METHOD))
                 self._pool.submit(_warm_up)
             finally:
                 signal.signal(signal.SIGINT, previous)

@@ -20,8 +20,8 @@ entries; what does not change from iteration to iteration is stored once)::
     /gamma_true       (N, p)        the simulated plant's γ(t) at the samples (when known)
     /metrics/<name>   (I,) or (I, n)  per-iteration metrics of every iteration of the case's history
 
-The memories and γ are compressed (gzip level 1 with byte shuffling, which any HDF5 reader, MATLAB's
-included, reads transparently). Every dataset has a ``units`` attribute (ASCII: ``N*m``, ``rad/s``). MATLAB's
+γ(t) is compressed (gzip level 1 with byte shuffling, which any HDF5 reader, MATLAB's included, reads
+transparently); the rest shrinks too little to pay for it. Every dataset has a ``units`` attribute (ASCII: ``N*m``, ``rad/s``). MATLAB's
 ``h5read`` returns the arrays with the axes reversed (``x`` as mn × (N+1) × K), as it does for any row-major
 HDF5 file. The file is assembled in memory and written with one ordinary write, so a full disk is an
 ``OSError`` naming the file, never a crash inside the HDF5 library.
@@ -45,9 +45,9 @@ from rlc.signals import Signals, ascii_unit
 from rlc.sim.results import RunResult
 
 LAYOUT = "rlc-case-2"
-COMPRESSED = ("memory", "memory_final", "gamma_true")
-"""The datasets compressed (where it pays: the learned memories are most of a record and shrink by 20–60 %;
-the signals x, σ, u by about 15 % for five times the writing time, so they are stored plain)."""
+COMPRESSED = ("gamma_true",)
+"""The datasets compressed: where it pays. γ(t) shrinks 2.8× for 2 ms; the signals x, σ, u and the learned
+memories shrink by only 10–25 % for 5–20 times their writing time, so they are stored plain."""
 PER_TRIAL = ("x", "sigma", "u", "memory")
 """Datasets with one entry per kept trial (besides ``iteration`` and ``period_start``)."""
 REQUIRED_ATTRS = ("case", "mode", "status", "sample_period_s", "n_samples", "completed", "next_iteration",
