@@ -244,11 +244,13 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
                    on_phase: Callable[[str], None] | None = None, drawer=None) -> Outcome:
     """Validate, run and save every case, then draw figures and write ``report.md`` and ``summary.json``.
     ``setups`` are the cases already built by :func:`validate` (built here otherwise); ``figures`` is
-    ``default``, ``all`` or ``none`` (:data:`rlc.experiments.figures.FIGURE_SETS`); ``drawer`` a
-    :class:`~rlc.experiments.figures.FigureDrawer` already started for them (one is made otherwise)."""
+    ``default``, ``all`` or ``none`` (:data:`rlc.experiments.figures.FIGURE_SETS`), drawn in this process unless
+    ``drawer`` is a :class:`~rlc.experiments.figures.FigureDrawer` with a worker (as the CLI passes: a worker
+    process re-imports the main module, which a script without an ``if __name__ == "__main__"`` guard would
+    run again)."""
     from rlc.experiments.figures import FigureDrawer
 
-    drawer = FigureDrawer(figures) if drawer is None else drawer
+    drawer = FigureDrawer(figures, parallel=False) if drawer is None else drawer
     drawer.start()
 
     def finish_run(folder: Path, names: list[str]) -> None:

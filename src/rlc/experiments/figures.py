@@ -10,6 +10,7 @@ built in a temporary folder and renamed onto ``figures/`` when all are drawn.
 from __future__ import annotations
 
 import concurrent.futures
+import concurrent.futures.process
 import multiprocessing
 import os
 import shutil
@@ -63,7 +64,7 @@ class FigureDrawer:
         self._parallel = parallel and which != "none"
         self._workers = workers if workers is not None else max(1, min(2, (os.cpu_count() or 2) - 1))
         self._pool: concurrent.futures.ProcessPoolExecutor | None = None
-        self._futures: list[concurrent.futures.Future] = []
+        self._futures: list[tuple] = []  # (function, arguments, future or None: run here)
         self._staging: Path | None = None
         self._parent: Path | None = None
 
@@ -100,26 +101,37 @@ class FigureDrawer:
             return
         folder = self._folder(parent)
         arguments = (str(parent / case / "trials.h5"), case, str(folder), self.kinds)
-        if self._parallel:
-            self._futures.append(self._start().submit(_draw_case, *arguments))
-        else:
-            self._futures.append(_Done(_draw_case(*arguments)))
+        self._futures.append((_draw_case, arguments, self._submit(_draw_case, arguments)))
+
+    def _submit(self, function, arguments):
+        """``function(*arguments)`` in the worker (a future), or None to run it here (no worker, or it broke)."""
+        if not self._parallel:
+            return None
+        try:
+            return self._start().submit(function, *arguments)
+        except concurrent.futures.process.BrokenProcessPool:
+            self._parallel = False
+            return None
 
     def finish(self, parent: Path, names: list[str]) -> None:
-        """Draw what is missing, wait for the worker, draw the summary, and put ``figures/`` in place."""
+        """Draw what is missing, wait for the worker, draw the summary, and put ``figures/`` in place. What the
+        worker could not draw (it could not start, say) is drawn in this process."""
         if self.which == "none":
             return
         folder = self._folder(parent)
-        submitted = len(self._futures)
-        if submitted == 0:
+        if not self._futures:
             for case in names:
                 self.submit(parent, case)
-        if self._parallel:
-            self._futures.append(self._start().submit(_draw_summary, str(parent), list(names), str(folder)))
-        else:
-            self._futures.append(_Done(_draw_summary(str(parent), list(names), str(folder))))
-        for future in self._futures:
-            future.result()
+        summary = (str(parent), list(names), str(folder))
+        self._futures.append((_draw_summary, summary, self._submit(_draw_summary, summary)))
+        for function, arguments, future in self._futures:
+            try:
+                if future is not None:
+                    future.result()
+                    continue
+            except concurrent.futures.process.BrokenProcessPool:
+                self._parallel = False
+            function(*arguments)
         with deferred_interrupts():
             publish_folder(folder, parent / "figures")
         self._staging = None
@@ -128,7 +140,7 @@ class FigureDrawer:
     def close(self) -> None:
         """Stop the worker (cancelling what it has not drawn) and remove an unpublished figures folder."""
         if self._pool is not None:
-            pending = [future for future in self._futures if not future.done()]
+            pending = [future for _, _, future in self._futures if future is not None and not future.done()]
             for future in pending:
                 future.cancel()
             if pending:  # interrupted or failed: do not wait for figures nobody will see
@@ -139,19 +151,3 @@ class FigureDrawer:
         if self._staging is not None and self._staging.exists():
             shutil.rmtree(self._staging, ignore_errors=True)
         self._staging = None
-
-
-class _Done:
-    """A finished result with the interface of a future."""
-
-    def __init__(self, value: object) -> None:
-        self._value = value
-
-    def result(self) -> object:
-        return self._value
-
-    def cancel(self) -> bool:
-        return False
-
-    def done(self) -> bool:
-        return True
