@@ -219,6 +219,22 @@ class NormalFormPartition(Partition):
             np.array([s for row in self.eta_sizes for s in row], dtype=np.int64), float(self.lambda_min),
             float(self.lipschitz), self.l_d, np.array(self.lambda_max, dtype=float))
 
+    def parameter_names(self) -> tuple[str, ...]:
+        """A name for each entry of γ (eq. 25's layout), in order: ``γ1: φ11·κ1``, ``γ1: φ11``, ``γ1: −φ11·θ1[2]``
+        (an index in brackets where a function has several entries)."""
+        n = self.n_channels
+        names = []
+        for i in range(n):
+            def phi(j: int, r: int) -> str:
+                return f"φ{i + 1}{j + 1}" + (f"[{r + 1}]" if self.eta_sizes[i][j] > 1 else "")
+
+            head = f"γ{i + 1}: "
+            names += [head + f"{phi(j, r)}·κ{j + 1}" for j in range(n) for r in range(self.eta_sizes[i][j])]
+            names += [head + phi(j, r) for j in range(n) for r in range(self.eta_sizes[i][j])]
+            names += [head + f"−{phi(j, r)}·θ{j + 1}" + (f"[{l + 1}]" if self.xi_sizes[j] > 1 else "")
+                      for j in range(n) for l in range(self.xi_sizes[j]) for r in range(self.eta_sizes[i][j])]
+        return tuple(names)
+
     def true_gamma(self, kappa: np.ndarray, phi: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """γ at one time from κ (n,), the truth's φ (flat, eta layout) and θ (flat, xi layout); shape (p,)."""
         n = self.n_channels

@@ -31,6 +31,10 @@ from rlc.surface import SlidingSurface
 from rlc.validation import finite_array, positive_scalar
 
 
+DYNAMIC_PARAMETERS = ("m", "mc_x", "mc_y", "mc_z", "I_xx", "I_xy", "I_yy", "I_xz", "I_yz", "I_zz")
+"""Pinocchio's ten dynamic parameters of a link, in its order."""
+
+
 @dataclass(frozen=True)
 class BaseParameters:
     """Column selection and recombination of a regressor: ``Y θ = Y[:, columns] (θ[columns] + β θ[rest])``."""
@@ -201,6 +205,17 @@ class SerialArmPartition(Partition):
             a[:, self._full.stop:] = 0.0
             a[self._rows, self._viscous_columns] = qdot
             a[self._rows, self._coulomb_columns] = np.sign(qdot)
+
+    def parameter_names(self) -> tuple[str, ...]:
+        """A name for each entry of γ, in order: ``κ3·mc_z4`` (joint 3's desired acceleration term times the base
+        parameter led by link 4's m·c_z), then the constant base parameters, then viscous and Coulomb friction."""
+        def base(column: int) -> str:
+            return f"{DYNAMIC_PARAMETERS[column % 10]}{column // 10 + 1}"
+
+        inertial = [f"κ{j + 1}·{base(c)}" for j in range(self.n_channels) for c in self.inertial_base.columns]
+        full = [base(c) for c in self.full_base.columns]
+        friction = [f"f_v{j + 1}" for j in range(self.n_channels)] + [f"f_c{j + 1}" for j in range(self.n_channels)]
+        return tuple(inertial + full + (friction if self.friction else []))
 
     def true_gamma(self, model: pin.Model, kappa: np.ndarray, *, viscous=0.0, coulomb=0.0) -> np.ndarray:
         """γ(t) of an arm with the dynamic parameters of ``model`` and the given friction, from κ (T, n)."""

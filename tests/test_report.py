@@ -1,0 +1,51 @@
+"""Outcomes flag rising torque or error whatever the error says; every learned entry has a name."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rlc import SlidingSurface
+from rlc.experiments.report import verdict
+
+
+def _case(errors, torques, *, epsilon=0.05, status="completed"):
+    errors = np.asarray(errors, dtype=float)
+    return {"attrs": {"status": status, "epsilon": epsilon},
+            "metrics": {"iteration": np.arange(len(errors)), "max_abs_e": np.stack([errors, errors / 2], axis=1),
+                        "max_abs_u": np.asarray(torques, dtype=float)}}
+
+
+@pytest.mark.parametrize(("errors", "torques", "expected"), [
+    ([0.09, 0.01, 1e-3, 5e-4, 1.7e-3], [16.8, 29, 19, 18, 226], "losing convergence (error and torque rising)"),
+    ([0.09, 0.01, 1e-3, 5e-4, 4e-4], [16.8, 29, 19, 18, 152], "losing convergence (torque rising)"),
+    ([0.09, 0.01, 1e-3, 5e-4, 1.5e-3], [16.8, 17, 17, 17, 17], "losing convergence (error rising)"),
+    ([0.09, 0.01, 1e-5, 1e-6, 2.5e-6], [16.8, 17, 17, 17, 16.4], "converging"),  # below the noise floor
+    ([0.09, 0.08, 0.07, 0.07, 0.07], [16.8, 17, 17, 17, 17], "not below ε"),
+    ([0.09, 0.08], [16.8, 17], "not below ε"),
+])
+def test_verdict(errors, torques, expected):
+    assert verdict(_case(errors, torques)) == expected
+
+
+def test_verdict_of_runs_that_did_not_complete():
+    assert verdict(_case([0.1], [1.0], status="diverged")) == "diverged"
+    assert verdict(_case([0.1], [1.0], status="interrupted")) == "interrupted"
+
+
+def test_every_partition_names_every_learned_entry():
+    from rlc import TwoLinkPartition
+    from rlc.partitions.serial import SerialArmPartition
+    from rlc.robots.library import load_robot
+    from rlc.systems.coupled_stage import system as stage
+    from rlc.systems.motor_link import system as motor
+
+    partitions = [TwoLinkPartition.paper(), stage.partition(SlidingSurface((3.0,))),
+                  motor.partition(SlidingSurface((16.0, 8.0))),
+                  SerialArmPartition(load_robot("double_pendulum"), surface=SlidingSurface((2.0,)),
+                                     disturbance_bounds=1.0)]
+    for partition in partitions:
+        names = partition.parameter_names()
+        assert len(names) == partition.n_learned == len(set(names)), type(partition).__name__
+    stage_names = stage.partition(SlidingSurface((3.0,))).parameter_names()
+    assert stage_names[:2] == ("γ1: φ11·κ1", "γ1: φ11")  # eq. (25)'s layout: κ terms, then φ, then −φθ
