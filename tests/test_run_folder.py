@@ -342,3 +342,35 @@ def test_bad_paths_exit_2(tmp_path):
     for out, expected in ((regular / "out", "is a file, not a folder"), (tmp_path / ("d" * 300), "bytes")):
         result, text = _run(str(config), "--out", str(out))
         assert result.exit_code == 2 and expected in text, text
+
+
+def test_an_absurd_memory_estimate_is_refused_with_the_estimate(tmp_path):
+    config = _config(tmp_path, 'name = "big"\n[run]\nsample_period_s = 1e-6\niterations = 100000\nkeep_every = 1\n')
+    result = CliRunner().invoke(app, ["config", "check", str(config)])
+    text = " ".join(result.output.split())
+    assert result.exit_code == 2 and "cases.main.run: this case would hold about" in text and "TB" in text
+
+
+def test_ctrl_c_while_figures_are_drawn_keeps_the_results_and_writes_the_report(tmp_path, monkeypatch):
+    from rlc.experiments.figures import FigureDrawer
+
+    def interrupted(self, parent, names):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(FigureDrawer, "finish", interrupted)
+    out = tmp_path / "out"
+    outcome = run_experiment(load(_config(tmp_path)), out)
+    assert outcome.figures_interrupted and outcome.interrupted and not outcome.cases_interrupted
+    assert "rlc plot" in outcome.state
+    assert (out / "report.md").exists() and json.loads((out / "summary.json").read_text())["status"] == "complete"
+    assert _consistent(out / "first") == 3 and _consistent(out / "second") == 3
+
+
+def test_the_config_a_comparison_wrote_runs_again(tmp_path):
+    config = _config(tmp_path, '[run]\niterations = 2\n[scenarios.nominal]\n[controllers.ilc]\nkind = "ilc"\n'
+                               '[controllers.adaptive]\nkind = "adaptive"\n')
+    first = tmp_path / "compare"
+    assert CliRunner().invoke(app, ["compare", str(config), "--out", str(first), "--quiet"]).exit_code == 0
+    result = CliRunner().invoke(app, ["run", str(first / "config.toml"), "--out", str(tmp_path / "again"), "--quiet",
+                                      "--figures", "all"])
+    assert result.exit_code == 0, result.output

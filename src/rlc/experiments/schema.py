@@ -624,7 +624,8 @@ def _deep_merge(base: dict[str, Any], override: dict[str, Any], *, top: bool = F
     for name, value in override.items():
         current = merged.get(name)
         if top and name in KIND_SECTIONS and isinstance(value, dict) and isinstance(current, dict) \
-                and "kind" in value and value["kind"] != current.get("kind", value["kind"]):
+                and "kind" in value and value["kind"] != _kind_of_table(name, current) \
+                and _kind_of_table(name, current) is not None:
             merged[name] = copy.deepcopy(value)
         elif isinstance(value, dict) and isinstance(current, dict):
             merged[name] = _deep_merge(current, value)
@@ -738,25 +739,33 @@ def apply_overrides(raw: dict[str, Any], assignments: list[str]) -> dict[str, An
 
 
 def base_overrides(assignments: list[str]) -> list[tuple[list[str], Any]]:
-    """The assignments to a base section (``run.iterations=2``, not ``cases.x.run.iterations=2``): they apply to
-    every case, over the case's own value."""
+    """The assignments that must be applied to every merged case, in order: those to a base section
+    (``run.iterations=2``: every case, over the case's own value) and those to one case
+    (``cases.reset.run.iterations=3``: that case, over a base assignment)."""
     out = []
     for assignment in assignments:
         parts, value = split_assignment(assignment)
-        if parts[0] in SECTIONS and len(parts) > 1:
+        if (parts[0] in SECTIONS and len(parts) > 1) or (parts[0] == "cases" and len(parts) > 3):
             out.append((parts, value))
     return out
 
 
 def _apply_to_case(merged: dict[str, Any], base: dict[str, Any], overrides: list[tuple[list[str], Any]],
-                   prefix: str) -> dict[str, Any]:
-    """A base ``--set`` applied to one merged case, unless the case replaced that section with another kind."""
+                   name: str) -> dict[str, Any]:
+    """The ``--set`` assignments applied to one merged case: the base ones (unless the case replaced that section
+    with another kind), then the ones to this case, so that the more specific one wins."""
+    prefix = f"cases.{name}"
     for parts, value in overrides:
+        if parts[0] == "cases":
+            continue
         section = parts[0]
         if section in KIND_SECTIONS and parts[1:] != ["kind"] \
                 and _kind_of_table(section, base.get(section)) != _kind_of_table(section, merged.get(section)):
             continue
         _assign(merged, parts, value, f"{prefix}.{'.'.join(parts)}")
+    for parts, value in overrides:
+        if parts[0] == "cases" and parts[1] == name:
+            _assign(merged, parts[2:], value, ".".join(parts))
     return merged
 
 
@@ -811,7 +820,7 @@ def _resolve(raw: dict[str, Any], overrides: list[tuple[list[str], Any]], base_d
             if section not in SECTIONS:
                 raise ConfigError(f"cases.{name}.{_key_text(section)}",
                                   f"unknown key{_suggest(section, SECTIONS)}; a case overrides {list(SECTIONS)}")
-        merged = _apply_to_case(_deep_merge(base, override, top=True), base, overrides, f"cases.{name}")
+        merged = _apply_to_case(_deep_merge(base, override, top=True), base, overrides, name)
         try:
             case = CaseConfig.model_validate(merged)
         except ValidationError as error:
