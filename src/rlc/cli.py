@@ -17,8 +17,6 @@ import time
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.markup import escape
 
 from rlc import __version__
 
@@ -26,7 +24,21 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
                   help="Robust learning control (Xu, Viswanathan & Qu 2000): run experiments, plot results.")
 config_app = typer.Typer(add_completion=False, no_args_is_help=True, help="Show, check or list experiment configs.")
 app.add_typer(config_app, name="config")
-console = Console(stderr=True)
+
+
+@functools.lru_cache(maxsize=1)
+def _console():
+    """The console on stderr (rich is imported on first use: ``rlc --version`` does without it)."""
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def escape(text: str) -> str:
+    """``text`` with rich markup escaped."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(text)
 
 EXIT_DIVERGED, EXIT_WRITE_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 1, 2, 130
 FIGURES_HELP = "Figures to draw: 'default' (summary and each case's max error), 'all' (also tracking, memory, " \
@@ -59,11 +71,11 @@ def _interrupted(message: str) -> None:
 def _say(message: str, *, style: str = "") -> None:
     """One message on stderr, never wrapped inside a path (the terminal wraps long lines itself)."""
     text = f"[{style}]{escape(message)}[/]" if style else escape(message)
-    console.print(text, highlight=False, soft_wrap=True)
+    _console().print(text, highlight=False, soft_wrap=True)
 
 
 def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
-    console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    _console().print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
     return typer.Exit(code)
 
 
@@ -111,7 +123,7 @@ def _progress_bar(quiet: bool):
 
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                     TextColumn("max|e| {task.fields[error]}"), TimeElapsedColumn(),
-                    console=console, disable=quiet, transient=False)
+                    console=_console(), disable=quiet, transient=False)
 
 
 def _run_with_progress(work, quiet: bool, units: dict[str, str]):
@@ -125,8 +137,8 @@ def _run_with_progress(work, quiet: bool, units: dict[str, str]):
         def progress(case: str, done: int, total: int, error: float) -> None:
             if case not in tasks:
                 tasks[case] = bar.add_task(case, total=total, error="—")
-                if quiet or not console.is_terminal:
-                    console.print(f"running case {case}: {total} iteration(s)", highlight=False, markup=False)
+                if quiet or not _console().is_terminal:
+                    _console().print(f"running case {case}: {total} iteration(s)", highlight=False, markup=False)
             if done:
                 bar.update(tasks[case], completed=done, error=f"{error:.2e} {units.get(case, '')}".rstrip())
 
@@ -161,7 +173,7 @@ def _gain_checks(setups, *, strict: bool, show: bool) -> None:
             typer.echo(check.line)
         for warning in check.warnings:
             warned = True
-            console.print(f"[bold yellow]warning:[/] {escape(warning)}", highlight=False, soft_wrap=True)
+            _console().print(f"[bold yellow]warning:[/] {escape(warning)}", highlight=False, soft_wrap=True)
     if strict and warned:
         raise _fail("--strict: the gain check warned (see above)")
 

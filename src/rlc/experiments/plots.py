@@ -24,11 +24,19 @@ from rlc.experiments.storage import read_case  # noqa: E402
 PAPER_FIGURES = {"reset": "Figures 1–2", "repetitive": "Figures 3–4"}
 
 
-def _save(figure: plt.Figure, path: Path) -> Path:
+def _save(figure: plt.Figure, path: Path, *, laid_out: bool = False) -> Path:
+    """Write ``figure`` as PNG (atomically) and close it; a figure ``laid_out`` by hand is drawn once, any other
+    is cropped to its contents (which costs a second drawing)."""
     with atomic_path(path) as temporary:
-        figure.savefig(temporary, dpi=110, format="png", bbox_inches="tight")
+        figure.savefig(temporary, dpi=110, format="png", **({} if laid_out else {"bbox_inches": "tight"}))
     plt.close(figure)
     return path
+
+
+def _log_minor_ticks(axis) -> None:
+    """Minor ticks at 2 and 5 of each decade, unlabelled: readable, and far cheaper to draw than all eight."""
+    axis.yaxis.set_minor_locator(matplotlib.ticker.LogLocator(subs=(2.0, 5.0)))
+    axis.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
 
 
 def _iteration_axis(mode: str) -> str:
@@ -57,18 +65,21 @@ def plot_max_error(case: str, data: dict, folder: Path) -> Path | None:
         return None
     errors, iterations = m["max_abs_e"], m["iteration"]
     n = errors.shape[1]
-    figure, axes = plt.subplots(1, n, figsize=(5.2 * n, 3.6), squeeze=False)
+    width = 5.2 * n
+    figure, axes = plt.subplots(1, n, figsize=(width, 3.6), squeeze=False)
+    figure.subplots_adjust(left=0.75 / width, right=1.0 - 0.15 / width, bottom=0.14, top=0.86, wspace=0.32)
     for j, axis in enumerate(axes[0]):
         name, unit = channel(attrs, j)
         axis.semilogy(iterations, errors[:, j], marker="o", markersize=2.5, linewidth=1.2, label=name)
         axis.axhline(attrs["epsilon"], color="k", linestyle="--", linewidth=0.9, label="ε")
         axis.set_xlabel(_iteration_axis(attrs["mode"]))
         axis.set_ylabel(f"max |e| of {name} ({unit})")
+        _log_minor_ticks(axis)
         axis.grid(True, which="both", alpha=0.3)
         axis.legend()
     label = PAPER_FIGURES.get(attrs["mode"], "")
     figure.suptitle(f"{case}: maximum tracking error ({attrs['mode']} mode){' — cf. paper ' + label if label else ''}")
-    return _save(figure, folder / f"{case}_max_error.png")
+    return _save(figure, folder / f"{case}_max_error.png", laid_out=True)
 
 
 def plot_tracking(case: str, data: dict, folder: Path) -> Path | None:
@@ -196,7 +207,8 @@ def _thin_ticks(axis, count: int, *, keep_out: float = 0.0) -> None:
 
 def plot_summary(cases: dict[str, dict], folder: Path) -> Path:
     """All cases on one page: the worst joint's max error against iteration."""
-    figure, axis = plt.subplots(figsize=(8, 4.5), layout="constrained")
+    figure, axis = plt.subplots(figsize=(8, 4.5))
+    figure.subplots_adjust(left=0.1, right=0.98, bottom=0.11, top=0.93)
     curves = {case: (data["metrics"]["iteration"], data["metrics"]["max_abs_e"].max(axis=1))
               for case, data in cases.items() if len(data["metrics"]["iteration"])}
     for case, (x, y) in curves.items():
@@ -212,7 +224,8 @@ def plot_summary(cases: dict[str, dict], folder: Path) -> Path:
     axis.grid(True, which="both", alpha=0.3)
     axis.legend(fontsize=8, ncol=2 if len(cases) > 6 else 1)
     axis.set_title("all cases: the worst channel's max error (dotted grey: ε)")
-    return _save(figure, folder / "summary_max_error.png")
+    _log_minor_ticks(axis)
+    return _save(figure, folder / "summary_max_error.png", laid_out=True)
 
 
 FIGURES = ("max_error", "tracking", "memory", "evaluation")
