@@ -12,14 +12,11 @@ import pytest
 
 HEAVY = ("numba", "numpy", "scipy", "matplotlib", "h5py")
 PROBE = """
-import sys
+import atexit, sys
 sys.argv = ["rlc", *{args!r}]
+atexit.register(lambda: print(sorted(name for name in {heavy!r} if name in sys.modules), file=sys.stderr))
 from rlc.__main__ import main
-try:
-    main()
-except SystemExit as exit:
-    code = exit.code
-print(code, sorted(name for name in {heavy!r} if name in sys.modules), file=sys.stderr)
+main()
 """
 
 
@@ -27,9 +24,8 @@ print(code, sorted(name for name in {heavy!r} if name in sys.modules), file=sys.
                                                                                             "examples/minimal.toml"]])
 def test_first_commands_import_nothing_heavy(args):
     done = subprocess.run([sys.executable, "-c", PROBE.format(args=args, heavy=HEAVY)], capture_output=True, text=True)
-    code, imported = done.stderr.strip().splitlines()[-1].split(" ", 1)
-    assert code == "0", done.stderr
-    assert imported == "[]", f"{args} imported {imported}"
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.strip().splitlines()[-1] == "[]", f"{args} imported {done.stderr}"
 
 
 def test_import_rlc_is_lazy_and_complete():

@@ -7,6 +7,8 @@ never a traceback; one that arrives after the command ended changes nothing; wha
 
 from __future__ import annotations
 
+import atexit
+import os
 import signal
 import sys
 
@@ -31,7 +33,19 @@ def main() -> None:
         sys.stderr.write("interrupted (Ctrl-C)\n")
         code = EXIT_INTERRUPTED
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the work is done: a late Ctrl-C must not kill the exit
-    sys.exit(code if isinstance(code, int) else 0)
+    _exit(code if isinstance(code, int) else 0)
+
+
+def _exit(code: int) -> None:
+    """Exit once the command is done: flush, run the ``atexit`` handlers (they stop helper processes and remove
+    what they leave), then end the process without tearing the interpreter down, which takes 0.2–0.3 s once the
+    compiled kernels are loaded and serves nothing here (every file is already written and closed)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ folder is protected (lock, staging, renames, ``summary.json`` last) is :mod:`rlc
 from __future__ import annotations
 
 import shutil
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -293,7 +294,7 @@ def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str 
     folder = RunFolder(out_path, replace=overwrite, in_place=resume_path == out_path)
     folder.open()
     outcome = Outcome(folder=out_path)
-    revision = source_revision()
+    revision = _in_background(source_revision)
     try:
         try:
             write_text(folder.work / "config.toml", config.to_toml())
@@ -308,7 +309,7 @@ def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str 
                 outcome.figures_interrupted = True
         try:
             with deferred_interrupts():
-                _close_run(config, folder, outcome, names, report, started_utc, revision)
+                _close_run(config, folder, outcome, names, report, started_utc, revision())
         except KeyboardInterrupt:
             pass  # Ctrl-C while the run's last files were written: they are written; nothing is left to stop
     except KeyboardInterrupt:
@@ -321,6 +322,19 @@ def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str 
     finally:
         folder.close()
     return outcome
+
+
+def _in_background(function: Callable[[], object]) -> Callable[[], object]:
+    """Start ``function()`` in a thread; the returned callable waits for its result."""
+    result: list[object] = []
+    thread = threading.Thread(target=lambda: result.append(function()), daemon=True)
+    thread.start()
+
+    def wait() -> object:
+        thread.join()
+        return result[0] if result else None
+
+    return wait
 
 
 def _close_run(config: ExperimentConfig, folder: RunFolder, outcome: Outcome, names: list[str],

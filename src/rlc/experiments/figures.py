@@ -140,12 +140,13 @@ class FigureDrawer:
     def close(self) -> None:
         """Stop the worker (cancelling what it has not drawn) and remove an unpublished figures folder."""
         if self._pool is not None:
-            pending = [future for _, _, future in self._futures if future is not None and not future.done()]
-            for future in pending:
-                future.cancel()
-            if pending:  # interrupted or failed: do not wait for figures nobody will see
-                for process in list(getattr(self._pool, "_processes", {}).values()):
-                    process.terminate()
+            for _, _, future in self._futures:
+                if future is not None:
+                    future.cancel()
+            # the worker is idle once finish() returned, and what it has not drawn nobody will see: stop it
+            # rather than wait for its interpreter to wind down
+            for process in list(getattr(self._pool, "_processes", {}).values()):
+                process.terminate()
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
         if self._staging is not None and self._staging.exists():
