@@ -117,7 +117,7 @@ def summarise(out_dir: Path, comparison: Comparison) -> list[dict[str, Any]]:
             path = out_dir / name / "trials.h5"
             if not path.exists():
                 continue
-            data = read_case(path)
+            data = read_case(path, signals=False)
             m, attrs = data["metrics"], data["attrs"]
             errors = m["max_abs_e"]
             below = np.flatnonzero(np.all(errors < attrs["epsilon"], axis=1)) if len(errors) else np.array([])

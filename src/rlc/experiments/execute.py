@@ -364,14 +364,14 @@ def _run_all(config: ExperimentConfig, setups: dict[str, CaseSetup], plans: dict
             if plan.action == "keep":
                 if plan.source.resolve() != (folder.work / name).resolve():
                     folder.write_case(name, lambda staging, source=plan.source: _copy_case(source, staging))
-                status, message = read_case(folder.work / name / "trials.h5")["attrs"]["status"], \
+                status, message = read_case(folder.work / name / "trials.h5", signals=False)["attrs"]["status"], \
                     f"{name}: kept as saved (finished before the interruption)"
             else:
                 status, message = run_case(name, case, setups[name], folder, plan, progress=progress)
         except KeyboardInterrupt:
             saved = folder.work / name / "trials.h5"
             if saved.exists() and plan.action == "run":  # held until its record was in place
-                status = read_case(saved)["attrs"]["status"]
+                status = read_case(saved, signals=False)["attrs"]["status"]
                 outcome.statuses[name] = status
                 outcome.messages.append(f"{name}: {status}, saved; Ctrl-C came while it was saved")
             else:
@@ -394,7 +394,7 @@ def _copy_case(source: Path, staging: Path) -> None:
 
 def _records(folder: Path, names: list[str]):
     for name in names:
-        yield name, read_case(folder / name / "trials.h5")
+        yield name, read_case(folder / name / "trials.h5", signals=False)
 
 
 def _verdict(data: dict) -> str:

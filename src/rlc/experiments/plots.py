@@ -244,7 +244,8 @@ def plot_case(record: str | Path, case: str, folder: str | Path, kinds: tuple[st
 def plot_cases_summary(out_dir: str | Path, case_names: list[str], folder: str | Path) -> Path:
     """The summary page of the saved cases into ``folder``."""
     out_dir = Path(out_dir)
-    return plot_summary({case: read_case(out_dir / case / "trials.h5") for case in case_names}, Path(folder))
+    cases = {case: read_case(out_dir / case / "trials.h5", signals=False) for case in case_names}
+    return plot_summary(cases, Path(folder))
 
 
 def plot_results(out_dir: str | Path, case_names: list[str], kinds: tuple[str, ...] = FIGURES) -> dict[str, list[Path]]:

@@ -67,7 +67,7 @@ def _row(case: str, data: dict) -> str:
 def write_report(out_dir: str | Path, case_names: list[str], *, title: str, description: str) -> Path:
     """Write ``out_dir/report.md`` from the saved cases (and the figures drawn next to them)."""
     out_dir = Path(out_dir)
-    loaded = {case: read_case(out_dir / case / "trials.h5") for case in case_names}
+    loaded = {case: read_case(out_dir / case / "trials.h5", signals=False) for case in case_names}
     units = {data["attrs"]["epsilon_unit"] for data in loaded.values()}
     inputs = {unit for data in loaded.values() for unit in data["attrs"]["input_units"]}
     lines = [f"# {title}", "", description, "",

@@ -261,9 +261,10 @@ def hdf5_image(attrs: dict, datasets: dict[str, np.ndarray], metrics: dict[str, 
     return buffer.getvalue()
 
 
-def read_case(path: str | Path) -> dict[str, object]:
+def read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:
     """Read ``trials.h5``: every dataset as an array, ``metrics`` as a dict, ``attrs`` as a dict, and the
-    per-trial ``time`` (K, N+1) and ``x_desired`` (K, N+1, m n) rebuilt from what is stored once.
+    per-trial ``time`` (K, N+1) and ``x_desired`` (K, N+1, m n) rebuilt from what is stored once. With
+    ``signals=False`` only ``attrs``, ``metrics`` and ``iteration`` (what a report or a summary needs).
 
     Raises
     ------
@@ -273,23 +274,29 @@ def read_case(path: str | Path) -> dict[str, object]:
     path = Path(path)
     try:
         with h5py.File(path, "r") as f:
-            out: dict[str, object] = {name: f[name][()] for name in f if isinstance(f[name], h5py.Dataset)}
+            names = [name for name in f if isinstance(f[name], h5py.Dataset)]
+            if not signals:
+                names = [name for name in names if name == "iteration"]
+            out: dict[str, object] = {name: f[name][()] for name in names}
             metrics = f.get("metrics")
             out["metrics"] = {name: metrics[name][()] for name in metrics} if isinstance(metrics, h5py.Group) else None
             out["attrs"] = {key: _attribute(value) for key, value in f.attrs.items()}
+            present = set(f)
     except FileNotFoundError:
         raise RecordError(f"{path}: no such file") from None
     except IsADirectoryError:
         raise RecordError(f"{path}: is a folder, not a trials.h5 file") from None
     except (OSError, KeyError, ValueError, RuntimeError) as error:
         raise RecordError(f"{path}: not a readable rlc record ({_reason(error)})") from None
-    _check_record(path, out)
+    _check_record(path, out, present, signals=signals)
     attrs = out["attrs"]
-    nx = out["x"].shape[2]
-    out["time"] = out["period_start"][:, None] + out["sample_times"][None, :]
-    out["x_desired"] = np.broadcast_to(out["reference"][:, :nx], (len(out["iteration"]), *out["reference"][:, :nx].shape))
     if not out["metrics"]:
-        out["metrics"] = _empty_metrics(int(attrs["n_channels"]) if "n_channels" in attrs else out["u"].shape[2])
+        out["metrics"] = _empty_metrics(int(attrs.get("n_channels", 0)))
+    if signals:
+        nx = out["x"].shape[2]
+        desired = out["reference"][:, :nx]
+        out["time"] = out["period_start"][:, None] + out["sample_times"][None, :]
+        out["x_desired"] = np.broadcast_to(desired, (len(out["iteration"]), *desired.shape))
     return out
 
 
@@ -298,27 +305,29 @@ def _reason(error: Exception) -> str:
     return text.splitlines()[0][:200]
 
 
-def _check_record(path: Path, data: dict[str, object]) -> None:
+def _check_record(path: Path, data: dict[str, object], present: set[str], *, signals: bool) -> None:
     """Raise :class:`RecordError` unless ``data`` holds a complete, consistent record."""
     attrs = data["attrs"]
     if attrs.get("layout") != LAYOUT:
         raise RecordError(f"{path}: not an rlc {LAYOUT} record (layout {attrs.get('layout')!r}); "
                           "it was written by another program or an older rlc")
-    missing = [name for name in REQUIRED_ATTRS if name not in attrs] + [name for name in REQUIRED if name not in data]
+    missing = [name for name in REQUIRED_ATTRS if name not in attrs] + [name for name in REQUIRED if name not in present]
     if missing or data["metrics"] is None:
         raise RecordError(f"{path}: incomplete rlc record (missing {', '.join(missing) or 'metrics'})")
+    lengths = {name: len(values) for name, values in data["metrics"].items()}
+    if len(set(lengths.values())) > 1 or (lengths and next(iter(lengths.values())) != int(attrs["completed"])):
+        raise RecordError(f"{path}: inconsistent record: metric lengths {lengths} for {attrs['completed']} "
+                          "completed iterations")
+    if not signals:
+        return
     kept = len(data["iteration"])
     for name in ("period_start", *PER_TRIAL):
         if np.shape(data[name])[:1] != (kept,):
             raise RecordError(f"{path}: inconsistent record: {name} has {np.shape(data[name])[:1]} trials, "
                               f"iteration has {kept}")
     n_samples = int(attrs["n_samples"])
-    if np.shape(data["reference"])[0] != n_samples + 1 or np.shape(data["x"])[1:2] not in ((n_samples + 1,),):
+    if np.shape(data["reference"])[0] != n_samples + 1 or np.shape(data["x"])[1:2] != (n_samples + 1,):
         raise RecordError(f"{path}: inconsistent record: sample counts differ from n_samples = {n_samples}")
-    lengths = {name: len(values) for name, values in data["metrics"].items()}
-    if len(set(lengths.values())) > 1 or (lengths and next(iter(lengths.values())) != int(attrs["completed"])):
-        raise RecordError(f"{path}: inconsistent record: metric lengths {lengths} for {attrs['completed']} "
-                          "completed iterations")
 
 
 def _empty_metrics(n: int) -> dict[str, np.ndarray]:
