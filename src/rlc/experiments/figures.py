@@ -62,7 +62,7 @@ class FigureDrawer:
         self.kinds = FIGURE_SETS[which]
         self.which = which
         self._parallel = parallel and which != "none"
-        self._workers = workers if workers is not None else max(1, min(2, (os.cpu_count() or 2) - 1))
+        self._workers = workers if workers is not None else 1
         self._pool: concurrent.futures.ProcessPoolExecutor | None = None
         self._futures: list[tuple] = []  # (function, arguments, future or None: run here)
         self._staging: Path | None = None
@@ -80,7 +80,8 @@ class FigureDrawer:
                 self._pool = concurrent.futures.ProcessPoolExecutor(
                     max_workers=self._workers,
                     mp_context=multiprocessing.get_context(_START_METHOD))
-                self._pool.submit(_warm_up)
+                for _ in range(self._workers):
+                    self._pool.submit(_warm_up)
             finally:
                 signal.signal(signal.SIGINT, previous)
         return self._pool
