@@ -1,6 +1,7 @@
 """Ctrl-C at random moments (and a second one soon after) leaves a consistent record that resumes exactly.
 
-Each trial starts the real ``rlc run`` of a three-case experiment, sends SIGINT after a random delay (seeded),
+Each trial starts the real ``rlc run`` of a three-case experiment, sends SIGINT after a random delay (seeded,
+within the time an uninterrupted run took),
 sometimes a second SIGINT shortly after, and checks: exit 0 or 130 with no traceback; every case folder whole
 (``metrics.csv`` and ``trials.h5`` agree); no temporary folder or file left; then ``--resume`` (if the run was
 cut) finishes it, and every case's metrics equal those of an uninterrupted run.
@@ -18,8 +19,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlc.experiments.execute import run_experiment
-from rlc.experiments.schema import load
 from rlc.experiments.storage import read_case, read_metrics
 
 RLC = str(Path(sys.executable).with_name("rlc"))
@@ -54,14 +53,17 @@ def test_sigint_at_random_moments_leaves_a_resumable_record(tmp_path):
     config = tmp_path / "three.toml"
     config.write_text(CONFIG)
     reference = tmp_path / "reference"
-    run_experiment(load(config), reference, figures="none")
+    started = time.perf_counter()
+    done = subprocess.run([RLC, "run", str(config), "--out", str(reference), "--quiet"], capture_output=True, text=True)
+    duration = time.perf_counter() - started  # the random moments span a whole run, however fast this machine is
+    assert done.returncode == 0, done.stderr
     rng = np.random.default_rng(14)
     outcomes = []
     for trial in range(TRIALS):
         out = tmp_path / f"out{trial}"
         process = subprocess.Popen([RLC, "run", str(config), "--out", str(out), "--quiet"], stderr=subprocess.PIPE,
                                    stdout=subprocess.DEVNULL, text=True)
-        time.sleep(rng.uniform(0.15, 3.5))
+        time.sleep(rng.uniform(0.15, duration))
         process.send_signal(signal.SIGINT)
         if rng.uniform() < 0.5:
             time.sleep(rng.uniform(0.0, 0.3))

@@ -233,6 +233,7 @@ def run(
     from rlc.experiments.figures import FigureDrawer
 
     drawer = FigureDrawer(figures)
+    drawer.start()  # the worker's imports overlap the checks of the config
     try:
         _run_command(config, out, assignments, resume, resume_anyway, overwrite, drawer, quiet, strict)
     finally:
@@ -242,7 +243,6 @@ def run(
 def _run_command(config, out, assignments, resume, resume_anyway, overwrite, drawer, quiet, strict) -> None:
     experiment = _load(config, assignments)
     setups = _validate(experiment)
-    drawer.start()  # the worker's imports overlap the gain check
     _gain_checks(setups, strict=strict, show=False)
     folder = out if out is not None else resume if resume is not None else Path("runs") / experiment.name
     plans = _plan(experiment, setups, resume, resume_anyway)

@@ -20,6 +20,8 @@ from pathlib import Path
 from rlc.atomic import deferred_interrupts
 from rlc.experiments.rundir import publish_folder, stage_folder
 
+NICENESS = 10
+"""How much lower than the run's the workers' priority is."""
 FIGURE_SETS: dict[str, tuple[str, ...]] = {
     "none": (),
     "default": ("max_error",),
@@ -44,8 +46,14 @@ def _draw_summary(out_dir: str, names: list[str], folder: str) -> str:
     return str(plot_cases_summary(out_dir, names, folder))
 
 
+def _started() -> None:
+    """A task that does nothing: submitted to start a worker."""
+
+
 def _warm_up() -> None:
-    """Import matplotlib and the plotting module in the worker before the first case lands."""
+    """Lower the worker's priority (figures must not slow the simulation) and import matplotlib and the plotting
+    module before the first case lands."""
+    os.nice(NICENESS)
     import rlc.experiments.plots  # noqa: F401
 
 
@@ -78,10 +86,10 @@ class FigureDrawer:
             previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
             try:
                 self._pool = concurrent.futures.ProcessPoolExecutor(
-                    max_workers=self._workers,
-                    mp_context=multiprocessing.get_context(_START_METHOD))
-                for _ in range(self._workers):
-                    self._pool.submit(_warm_up)
+                    max_workers=self._workers, mp_context=multiprocessing.get_context(_START_METHOD),
+                    initializer=_warm_up)
+                for _ in range(self._workers):  # start every worker now (they start on demand otherwise)
+                    self._pool.submit(_started)
             finally:
                 signal.signal(signal.SIGINT, previous)
         return self._pool
