@@ -13,6 +13,7 @@ Imports are lazy: ``rlc --version`` and ``rlc config ...`` load neither the comp
 from __future__ import annotations
 
 import functools
+import math
 import time
 from pathlib import Path
 
@@ -130,6 +131,7 @@ def _run_with_progress(work, quiet: bool, units: dict[str, str]):
     """Run ``work(progress, phase)`` under a progress bar per case (errors in ``units[case]``); bad input exits
     2, a failed write exits 1 naming the file and what the output folder holds."""
     from rlc.experiments.execute import WriteFailed
+    from rlc.experiments.figures import FIGURES
 
     with _progress_bar(quiet) as bar:
         tasks: dict[str, int] = {}
@@ -137,14 +139,15 @@ def _run_with_progress(work, quiet: bool, units: dict[str, str]):
         def progress(case: str, done: int, total: int, error: float) -> None:
             if case not in tasks:
                 tasks[case] = bar.add_task(case, total=total, error="—")
-                if quiet or not _console().is_terminal:
+                if (quiet or not _console().is_terminal) and case != FIGURES:
                     _console().print(f"running case {case}: {total} iteration(s)", highlight=False, markup=False)
             if done:
-                bar.update(tasks[case], completed=done, error=f"{error:.2e} {units.get(case, '')}".rstrip())
+                shown = f"{error:.2e} {units.get(case, '')}".rstrip() if math.isfinite(error) else "—"
+                bar.update(tasks[case], completed=done, error=shown)
 
         def phase(text: str) -> None:
-            bar.stop()
-            _say(f"{text} ...")
+            if quiet or not _console().is_terminal:
+                _say(f"{text} ...")  # in a terminal, the progress bar of the figures says it
 
         try:
             return work(progress, phase)

@@ -257,7 +257,7 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
     def finish_run(folder: Path, names: list[str]) -> None:
         if on_phase is not None:
             on_phase(f"drawing {drawer.count(len(names))} figure(s)")
-        drawer.finish(folder, names)
+        drawer.finish(folder, names, progress=progress)
         finish_report(folder, names, config)
 
     try:
@@ -432,12 +432,16 @@ def finish_report(out_dir: Path, case_names: list[str], config: ExperimentConfig
     write_report(out_dir, case_names, title=f"rlc experiment: {config.name}", description=config.description)
 
 
-def finish(out_dir: Path, case_names: list[str], config: ExperimentConfig, *, figures: str = "default") -> None:
-    """Figures and report of the saved cases (what ``rlc plot`` redraws)."""
+def finish(out_dir: Path, case_names: list[str], config: ExperimentConfig, *, figures: str = "default",
+           workers: int = 0) -> None:
+    """Figures and report of the saved cases (what ``rlc plot`` redraws): in this process, or in ``workers``
+    worker processes (see :func:`run_experiment` on the main module)."""
     from rlc.experiments.figures import FigureDrawer
 
-    drawer = FigureDrawer(figures, parallel=False)
+    drawer = FigureDrawer(figures, parallel=workers > 0, workers=max(workers, 1))
     try:
+        for name in case_names:
+            drawer.submit(out_dir, name)
         drawer.finish(out_dir, case_names)
     finally:
         drawer.close()

@@ -20,6 +20,8 @@ from pathlib import Path
 from rlc.atomic import deferred_interrupts
 from rlc.experiments.rundir import publish_folder, stage_folder
 
+FIGURES = "figures"
+"""The name under which :meth:`FigureDrawer.finish` reports its progress."""
 NICENESS = 10
 """How much lower than the run's the workers' priority is."""
 FIGURE_SETS: dict[str, tuple[str, ...]] = {
@@ -55,6 +57,17 @@ def _warm_up() -> None:
     module before the first case lands."""
     os.nice(NICENESS)
     import rlc.experiments.plots  # noqa: F401
+
+
+def _finished_by_worker(future: concurrent.futures.Future | None) -> bool:
+    """Wait for ``future``; False if there is none or its worker broke (then the work is to be done here)."""
+    if future is None:
+        return False
+    try:
+        future.result()
+    except concurrent.futures.process.BrokenProcessPool:
+        return False
+    return True
 
 
 class FigureDrawer:
@@ -122,9 +135,10 @@ class FigureDrawer:
             self._parallel = False
             return None
 
-    def finish(self, parent: Path, names: list[str]) -> None:
+    def finish(self, parent: Path, names: list[str], *, progress=None) -> None:
         """Draw what is missing, wait for the worker, draw the summary, and put ``figures/`` in place. What the
-        worker could not draw (it could not start, say) is drawn in this process."""
+        worker could not draw (it could not start, say) is drawn in this process. ``progress(FIGURES, done,
+        total, nan)`` is told as the cases' figures and the summary are done."""
         if self.which == "none":
             return
         folder = self._folder(parent)
@@ -133,14 +147,13 @@ class FigureDrawer:
                 self.submit(parent, case)
         summary = (str(parent), list(names), str(folder))
         self._futures.append((_draw_summary, summary, self._submit(_draw_summary, summary)))
-        for function, arguments, future in self._futures:
-            try:
-                if future is not None:
-                    future.result()
-                    continue
-            except concurrent.futures.process.BrokenProcessPool:
+        total = len(self._futures)
+        for done, (function, arguments, future) in enumerate(self._futures, start=1):
+            if not _finished_by_worker(future):
                 self._parallel = False
-            function(*arguments)
+                function(*arguments)
+            if progress is not None:
+                progress(FIGURES, done, total, float("nan"))
         with deferred_interrupts():
             publish_folder(folder, parent / "figures")
         self._staging = None

@@ -10,7 +10,6 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from rlc.experiments.figures import FigureDrawer
 from rlc.experiments.rundir import RunLock
 from rlc.experiments.schema import ConfigError, ExperimentConfig
 from rlc.experiments.storage import read_case
@@ -36,7 +35,7 @@ def saved_cases(directory: Path) -> list[str]:
 def replot(directory: Path, experiment: ExperimentConfig | None, *, figures: str = "all") -> None:
     """Figures and report of the results saved in ``directory`` (an experiment or a comparison)."""
     from rlc.experiments.compare import saved_comparison, write_comparison
-    from rlc.experiments.execute import finish_report
+    from rlc.experiments.execute import finish
 
     if experiment is None:
         raise ConfigError(str(directory), "not an rlc output folder (no config.toml)")
@@ -48,13 +47,6 @@ def replot(directory: Path, experiment: ExperimentConfig | None, *, figures: str
         if comparison is not None:
             write_comparison(directory, comparison)
             return
-        drawer = FigureDrawer(figures, workers=2)
-        try:
-            for name in names:
-                drawer.submit(directory, name)
-            drawer.finish(directory, names)
-        finally:
-            drawer.close()
-        finish_report(directory, names, experiment)
+        finish(directory, names, experiment, figures=figures, workers=2)
     finally:
         lock.release()
