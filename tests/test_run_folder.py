@@ -354,7 +354,7 @@ def test_an_absurd_memory_estimate_is_refused_with_the_estimate(tmp_path):
 def test_ctrl_c_while_figures_are_drawn_keeps_the_results_and_writes_the_report(tmp_path, monkeypatch):
     from rlc.experiments.figures import FigureDrawer
 
-    def interrupted(self, parent, names):
+    def interrupted(self, parent, names, **options):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(FigureDrawer, "finish", interrupted)
