@@ -34,9 +34,11 @@ def _save(figure: plt.Figure, path: Path, *, laid_out: bool = False) -> Path:
 
 
 def _log_minor_ticks(axis) -> None:
-    """Minor ticks at 2 and 5 of each decade, unlabelled: readable, and far cheaper to draw than all eight."""
+    """Minor ticks at 2 and 5 of each decade (far cheaper to draw than all eight), labelled when the axis spans
+    little more than a decade (else it would show one number)."""
     axis.yaxis.set_minor_locator(matplotlib.ticker.LogLocator(subs=(2.0, 5.0)))
-    axis.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    axis.yaxis.set_minor_formatter(matplotlib.ticker.LogFormatterSciNotation(labelOnlyBase=False,
+                                                                             minor_thresholds=(1.2, 1.2)))
 
 
 def _iteration_axis(mode: str) -> str:
@@ -67,7 +69,7 @@ def plot_max_error(case: str, data: dict, folder: Path) -> Path | None:
     n = errors.shape[1]
     width = 5.2 * n
     figure, axes = plt.subplots(1, n, figsize=(width, 3.6), squeeze=False)
-    figure.subplots_adjust(left=0.75 / width, right=1.0 - 0.15 / width, bottom=0.14, top=0.86, wspace=0.32)
+    figure.subplots_adjust(left=1.0 / width, right=1.0 - 0.15 / width, bottom=0.14, top=0.86, wspace=0.38)
     for j, axis in enumerate(axes[0]):
         name, unit = channel(attrs, j)
         axis.semilogy(iterations, errors[:, j], marker="o", markersize=2.5, linewidth=1.2, label=name)
