@@ -12,7 +12,6 @@ from __future__ import annotations
 import concurrent.futures
 import concurrent.futures.process
 import multiprocessing
-import os
 import shutil
 import signal
 from pathlib import Path
@@ -22,8 +21,6 @@ from rlc.experiments.rundir import publish_folder, stage_folder
 
 FIGURES = "figures"
 """The name under which :meth:`FigureDrawer.finish` reports its progress."""
-NICENESS = 10
-"""How much lower than the run's the workers' priority is."""
 FIGURE_SETS: dict[str, tuple[str, ...]] = {
     "none": (),
     "default": ("max_error",),
@@ -53,9 +50,7 @@ def _started() -> None:
 
 
 def _warm_up() -> None:
-    """Lower the worker's priority (figures must not slow the simulation) and import matplotlib and the plotting
-    module before the first case lands."""
-    os.nice(NICENESS)
+    """Import matplotlib and the plotting module in the worker before the first case lands."""
     import rlc.experiments.plots  # noqa: F401
 
 
