@@ -35,6 +35,16 @@ def _console():
     return Console(stderr=True)
 
 
+class _LazyConsole:
+    """``console``: the stderr console, created (and rich imported) on first use."""
+
+    def __getattr__(self, name: str):
+        return getattr(_console(), name)
+
+
+console = _LazyConsole()
+
+
 def escape(text: str) -> str:
     """``text`` with rich markup escaped."""
     from rich.markup import escape as rich_escape
