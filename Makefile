@@ -30,15 +30,17 @@ franka-sim: $(SIM_STAMP)
 	$(SIM_VENV)/bin/python tools/franka_sim/serve.py --model $(SIM_MODEL)
 
 run: $(STAMP)
-	$(BIN)/rlc run --out runs/paper
+	$(BIN)/rlc run --out runs/paper --overwrite
 
 test: $(STAMP) $(SIM_STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not arm"
+	$(BIN)/python -m pytest -q -m arm
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_loop.py
 	$(BIN)/python benchmarks/bench_panda.py
 	$(BIN)/python benchmarks/bench_sweep.py
+	$(BIN)/python benchmarks/bench_run.py
 
 clean:
 	rm -rf $(VENV) $(SIM_VENV) runs build src/*.egg-info

@@ -118,7 +118,7 @@ def compare_time(workers: int, folder: Path) -> float:
     shutil.rmtree(folder, ignore_errors=True)
     comparison = load_comparison()
     started = time.perf_counter()
-    outcome, _ = run_cases_on_engine(comparison.config, folder, options=EngineOptions(workers=workers))
+    outcome = run_cases_on_engine(comparison.config, folder, options=EngineOptions(workers=workers))
     elapsed = time.perf_counter() - started
     assert len(outcome.statuses) == len(comparison.config.cases)
     return elapsed

@@ -81,6 +81,13 @@ class Cluster:
         return self._start(name, [sys.executable, "-c", FAKE_VERSION_WORKER, version,
                                   *self.worker_command(name, nanny=False)])
 
+    def signal(self, name: str, number: int) -> None:
+        """Send a signal to a process's group (SIGSTOP / SIGCONT: a worker paused and resumed, nanny and all)."""
+        try:
+            os.killpg(self.processes[name].pid, number)
+        except ProcessLookupError:
+            pass
+
     def kill(self, name: str) -> None:
         """SIGKILL a process and its group at once (a machine that dies)."""
         process = self.processes[name]

@@ -44,11 +44,18 @@ def test_both_cores_by_default_and_the_same_table_as_in_this_process(tmp_path):
 def test_ctrl_c_keeps_the_finished_cases_and_marks_the_rest_interrupted(tmp_path):
     comparison = resolve_comparison(tomllib.loads(SMALL))
 
-    def progress(done, total, status):
-        if done == 2:
-            raise KeyboardInterrupt
+    finished = []
 
-    outcome, _ = run_cases_on_engine(comparison.config, tmp_path, options=EngineOptions(workers=0), progress=progress)
+    def progress(case, done, total, error):
+        if done and done == total:
+            finished.append(case)
+            if len(finished) == 2:
+                raise KeyboardInterrupt
+
+    outcome = run_cases_on_engine(comparison.config, tmp_path / "run", options=EngineOptions(workers=0),
+                                  progress=progress)
     assert outcome.interrupted
     assert list(outcome.statuses.values()) == ["completed", "completed", "interrupted", "interrupted"]
-    assert {p.name for p in tmp_path.iterdir() if (p / "trials.h5").exists()} == set(list(outcome.statuses)[:2])
+    assert {p.name for p in (tmp_path / "run").iterdir() if (p / "trials.h5").exists()} == \
+        set(list(outcome.statuses)[:2])
+    assert (tmp_path / "run" / "summary.json").exists()        # the run closed as a transaction

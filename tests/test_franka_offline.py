@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -132,6 +133,36 @@ def test_checkpoints_are_written_by_the_child_and_read_back_exactly(tmp_path):
     memory, record = read_memory(tmp_path / "memory.npz")
     assert record["iteration"] == 3 and checkpointer.written[-1] == 3
     np.testing.assert_array_equal(memory, 3 * np.arange(350.0).reshape(50, 7))
+
+
+def test_a_dead_checkpoint_process_is_reported_once_and_never_stops_the_loop(tmp_path):
+    checkpointer = Checkpointer(tmp_path / "memory.npz", (50, 7))
+    try:
+        checkpointer.request(_record((50, 7), 1))
+        deadline = time.monotonic() + 30
+        while not checkpointer.written and time.monotonic() < deadline:
+            checkpointer.poll()
+            time.sleep(0.01)
+        checkpointer._process.kill()           # as when the child dies (a script without a main guard, the OOM killer)
+        checkpointer._process.join(10)
+        for iteration in (2, 3, 4):            # the loop goes on asking: nothing raises
+            checkpointer.request(_record((50, 7), iteration))
+            checkpointer.poll()
+        checkpointer.close()
+        checkpointer.close()                   # twice, as the session's error paths may
+    finally:
+        checkpointer.release()
+    assert checkpointer.written == [1]
+    assert len(checkpointer.failures) == 1 and "the checkpoint process ended (exit code -9)" in checkpointer.failures[0]
+    assert read_memory(tmp_path / "memory.npz")[1]["iteration"] == 1
+
+
+def test_a_normal_close_reports_no_failure(tmp_path):
+    checkpointer = Checkpointer(tmp_path / "memory.npz", (50, 7))
+    checkpointer.close()
+    checkpointer.close()
+    checkpointer.release()
+    assert checkpointer.failures == [] and checkpointer.written == []
 
 
 @pytest.fixture

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from caserun import run
 from rlc import RLCGains, SimulationOptions, SineCubedTrajectory, TwoLinkArm, TwoLinkPartition, simulate, two_link_truth
 from rlc.cli import app
 from rlc.control.gains import delay_factor
@@ -124,3 +125,16 @@ def test_auto_gains_keep_inequality_19_in_its_weighted_form(paper_plant, paper_p
     assert np.all(m["dE"] <= m["dE_bound"] + 1e-9 * m["E"][0])
     assert np.all(m["dE"] < 0.0)
     assert run.max_abs_e[-1].max() < 0.05 * run.max_abs_e[0].max()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["panda", "ur5"])
+def test_auto_gains_learn_the_robot_tasks_fast_and_stay_bounded(robot):
+    """gain_scaling = "auto": below 1e-2 rad by period 8 (the paper's Γ = β_ff I: period 22 on the Panda, 12 on the
+    UR5), bounded over 200 periods."""
+    worst, _, diverged = run(f"examples/{robot}_mujoco.toml", "rlc", iterations=200,
+                             overrides=('controller.gain_scaling="auto"',))
+    assert diverged is None
+    assert int(np.argmax(worst < 1e-2)) <= 8 and worst[8] < 1e-2
+    assert worst[-100:].max() < 2e-3
+    assert worst[-1] <= 2.0 * worst[100:].min()

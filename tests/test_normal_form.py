@@ -6,7 +6,6 @@ from rlc.sim.keep import KEEP_NONE
 
 import dataclasses
 import math
-import warnings
 
 import numba as nb
 import numpy as np

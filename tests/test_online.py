@@ -9,7 +9,6 @@ import pytest
 
 from rlc import OnlineController, RLCGains, SineCubedTrajectory, simulate
 from rlc.control.memory_file import MemoryFileError
-from rlc.errors import ShapeError
 
 
 def drive(plant, controller, x, periods, *, sample_period=1e-3, substeps=2, t0=0.0):

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from rlc.sim.keep import KEEP_NONE
-
-import numpy as np
 import pytest
 
 from rlc import simulate
 from rlc.experiments.build import build_case
 from rlc.experiments.schema import load
+from rlc.sim.keep import KEEP_NONE
 
 
 @pytest.mark.slow

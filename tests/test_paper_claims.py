@@ -9,7 +9,7 @@ import pytest
 
 from rlc import Align, RLCGains, Reset, simulate, two_link_truth
 
-EPSILON = 0.05  # rad (ERRATA item 5)
+EPSILON = 0.05  # rad (docs/paper_notes.md, item 5)
 
 
 @pytest.fixture(scope="module")

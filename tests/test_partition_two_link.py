@@ -1,4 +1,4 @@
-"""The inverse-dynamics partition of the two-link arm (eqs. 7, 30–33; ERRATA items 1, 3, 4)."""
+"""The inverse-dynamics partition of the two-link arm (eqs. 7, 30–33; docs/paper_notes.md, items 1, 3, 4)."""
 
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def test_regressor_shape_follows_friction_model():
 
 
 def test_printed_eq30_entry_is_wrong_and_the_errata_fix_is_right(rng):
-    """ERRATA item 1: with the printed γ1[1] = b2 κ1 + b3 κ2 the identity fails; with b4 κ2 it holds."""
+    """Paper notes, item 1 (docs/paper_notes.md): with the printed γ1[1] = b2 κ1 + b3 κ2 the identity fails; with b4 κ2 it holds."""
     params = TwoLinkParameters()
     plant = TwoLinkArm(params)
     partition = TwoLinkPartition.from_model(params)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rlc import Actuator, RLCGains, SineCubedTrajectory, TwoLinkArm, TwoLinkPartition, simulate
+from rlc import Actuator, RLCGains, SineCubedTrajectory, TwoLinkArm, simulate
 from rlc.errors import DivergenceError, InvalidParameterError, ShapeError
 from rlc.sensing import EncoderSensor
 from rlc.sim.keep import KEEP_NONE

@@ -12,6 +12,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 import tomllib
 from pathlib import Path
@@ -123,7 +124,7 @@ def test_a_worker_killed_mid_point_loses_no_point_and_counts_none_twice(cluster,
     cluster.kill("victim")
     assert victim.returncode == -signal.SIGKILL
     finished(sweep)
-    killed = str(running[0]).split("#")[0]
+    killed = running[0][1]  # the key: (task group, point, attempt)
     rows = read_table(tmp_path / "out")
     ids = [p.id for p in resolve_sweep(tomllib.loads(config.read_text())).points]
     assert sorted(r["point"] for r in rows) == sorted(ids)  # every point, once
@@ -160,19 +161,35 @@ def test_a_worker_with_another_rlc_version_is_refused(cluster, observer, tmp_pat
 
 def test_a_worker_that_joins_later_with_another_version_is_refused_and_its_point_goes_elsewhere(cluster, tmp_path):
     config = tmp_path / "points.toml"
-    config.write_text(SLOW_POINTS.format(iterations=300, samples=24))
+    config.write_text(SLOW_POINTS.format(iterations=20, samples=12))
     out = tmp_path / "out"
     sweep = sweep_command(config, out, "--scheduler", cluster.address)
+    said: list[str] = []
+    reader = threading.Thread(target=lambda: said.extend(iter(sweep.stderr.readline, "")), daemon=True)
+    reader.start()
     deadline = time.monotonic() + 120
     while not (out / "points.jsonl").exists() and time.monotonic() < deadline:
         time.sleep(0.05)
-    late = cluster.start_worker_with_version("late", "9.9.9")
-    message = finished(sweep)
+    # The good workers pause, so a point still queued can only go to the worker that joins now (no race between
+    # the sweep's end and the new worker's start-up); they resume once the sweep has refused it.
+    for name in ("w1", "w2"):
+        cluster.signal(name, signal.SIGSTOP)
+    try:
+        late = cluster.start_worker_with_version("late", "9.9.9")
+        deadline = time.monotonic() + 120
+        while not any("joined during the run" in line for line in said) and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        for name in ("w1", "w2"):
+            cluster.signal(name, signal.SIGCONT)
+    assert sweep.wait(timeout=180) == 0
+    reader.join(timeout=10)
+    message = " ".join("".join(said).split())
     assert "(joined during the run): it runs rlc 9.9.9" in message
     rows = read_table(out)
-    assert len(rows) == 24 and {r["status"] for r in rows} == {"ok"}
-    assert len((out / "points.jsonl").read_text().splitlines()) == 24
-    late.wait(timeout=30)
+    assert len(rows) == 12 and {r["status"] for r in rows} == {"ok"}
+    assert len((out / "points.jsonl").read_text().splitlines()) == 12
+    late.wait(timeout=30)  # retired: its process ends
 
 
 @pytest.fixture

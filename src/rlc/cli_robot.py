@@ -11,22 +11,32 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-
-from rlc.errors import RLCError
-from rlc.experiments.schema import ConfigError
 
 robot_app = typer.Typer(add_completion=False, no_args_is_help=True, help="Run learning control on a real robot.")
 memory_app = typer.Typer(add_completion=False, no_args_is_help=True,
                          help="Move learning memories between simulated runs and online controllers.")
-console = Console(stderr=True)
 EXIT_BAD_INPUT = 2
 
 
+def _stderr(label: str, message: str) -> None:
+    """``label: message`` on stderr (rich, imported here: ``rlc --version`` does without it)."""
+    from rich.console import Console
+    from rich.markup import escape
+
+    Console(stderr=True).print(f"{label} {escape(message)}", highlight=False, soft_wrap=True)
+
+
 def _fail(message: str) -> typer.Exit:
-    console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    _stderr("[bold red]error:[/]", message)
     return typer.Exit(EXIT_BAD_INPUT)
+
+
+def _errors():
+    """The exceptions that mean bad input."""
+    from rlc.errors import RLCError
+    from rlc.experiments.schema import ConfigError
+
+    return ConfigError, RLCError
 
 
 def _say(line: str) -> None:
@@ -45,7 +55,9 @@ def robot_run(
 ) -> None:
     """Approach the task's start, run the task period after period in torque control with RLC, stop cleanly;
     write metrics.csv, trace.npz, figures and report.md, and the memory."""
+    from rlc.errors import RLCError
     from rlc.experiments.gaincheck import check_law
+    from rlc.experiments.schema import ConfigError
     from rlc.robots.franka import config as robot_config
     from rlc.robots.franka.protocol import RobotProtocolError, fetch_urdf
     from rlc.robots.franka.results import write_results
@@ -68,7 +80,7 @@ def robot_run(
             urdf, source = fetch_urdf(host), f"served by {host}"
         partition = build_partition(task, urdf)
     except RobotProtocolError as error:
-        console.print(f"[bold red]error:[/] {escape(str(error))}", highlight=False, soft_wrap=True)
+        _stderr("[bold red]error:[/]", str(error))
         raise typer.Exit(1) from None
     except (ConfigError, RLCError, ValueError, RuntimeError) as error:
         raise _fail(f"the arm's model ({settings.robot.urdf or 'served'}): {error}") from None
@@ -77,7 +89,7 @@ def robot_run(
                       delay=float(settings.robot.command_delay_samples))
     _say(check.line)
     for warning in check.warnings:
-        console.print(f"[bold yellow]warning:[/] {escape(warning)}", highlight=False, soft_wrap=True)
+        _stderr("[bold yellow]warning:[/]", warning)
     try:
         session = Session(task, partition, host=host, periods=periods or settings.run.periods,
                           memory_path=memory_path, print_line=_say)
@@ -86,7 +98,7 @@ def robot_run(
     result = session.run()
     write_results(folder, result, title=f"rlc on the arm: {settings.name}", epsilon=settings.run.epsilon_rad)
     for failure in result.checkpoint_failures:
-        console.print(f"[bold yellow]warning:[/] {escape(failure)}", highlight=False, soft_wrap=True)
+        _stderr("[bold yellow]warning:[/]", failure)
     _say(f"{result.status}: {result.message}")
     _say(f"memory in {memory_path}; results in {folder}/ (report: {folder / 'report.md'})")
     raise typer.Exit(result.exit_code)
@@ -103,7 +115,7 @@ def memory_export(
 
     try:
         identity = export_memory(case, to)
-    except (ConfigError, RLCError, OSError) as error:
+    except (*_errors(), OSError) as error:
         raise _fail(str(error)) from None
     _say(f"wrote {to}: {identity['law']} memory {tuple(identity['shape'])} after {identity['iteration']} "
          f"iteration(s), task {identity['task']}")
@@ -120,6 +132,6 @@ def memory_import(
 
     try:
         identity = import_memory(source, to)
-    except (ConfigError, RLCError, OSError) as error:
+    except (*_errors(), OSError) as error:
         raise _fail(str(error)) from None
     _say(f"{to}: memory replaced by {source} ({identity['iteration']} iteration(s))")

@@ -25,7 +25,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rlc.atomic import atomic_path, write_text  # noqa: E402
-from rlc.experiments.schema import SECTIONS, ConfigError, ExperimentConfig, apply_overrides, read_toml, resolve  # noqa: E402
+from rlc.experiments.schema import (  # noqa: E402
+    SECTIONS, ConfigError, ExperimentConfig, apply_overrides, base_overrides, read_toml, resolve,
+)
+from rlc.experiments.plots import COLOURS, curve_styles  # noqa: E402
 from rlc.experiments.storage import read_case  # noqa: E402
 
 COLUMNS = ("scenario", "controller", "final_max_abs_e1", "final_max_abs_e2", "first_below_epsilon",
@@ -52,8 +55,10 @@ def default_compare_raw() -> dict[str, Any]:
     return tomllib.loads(text)
 
 
-def resolve_comparison(raw: dict[str, Any]) -> Comparison:
-    """Expand scenarios × controllers into cases and validate them (key paths name the scenario/controller)."""
+def resolve_comparison(raw: dict[str, Any], *, overrides: list[tuple[list[str], Any]] | None = None,
+                       base_dir: str | Path | None = None) -> Comparison:
+    """Expand scenarios × controllers into cases and validate them (key paths name the scenario/controller);
+    ``overrides`` and ``base_dir`` as for :func:`rlc.experiments.schema.resolve`."""
     allowed = {"name", "description", "seed", "scenarios", "controllers", *SECTIONS}
     for key in raw:
         if key not in allowed:
@@ -74,7 +79,7 @@ def resolve_comparison(raw: dict[str, Any]) -> Comparison:
     expanded = {key: value for key, value in raw.items() if key not in ("scenarios", "controllers")}
     expanded["cases"] = cases
     try:
-        config = resolve(expanded)
+        config = resolve(expanded, overrides=overrides, base_dir=base_dir)
     except ConfigError as error:
         raise ConfigError(_rename(error.path, scenarios, controllers), error.reason) from None
     return Comparison(config, tuple(scenarios), tuple(controllers))
@@ -98,7 +103,9 @@ def _rename(path: str, scenarios: dict, controllers: dict) -> str:
 def load_comparison(path: str | Path | None = None, *, overrides: list[str] | None = None) -> Comparison:
     """Read, override and validate a comparison config (the embedded one when ``path`` is None)."""
     raw = default_compare_raw() if path is None else read_toml(path)
-    return resolve_comparison(apply_overrides(raw, overrides or []))
+    assignments = overrides or []
+    return resolve_comparison(apply_overrides(raw, assignments), overrides=base_overrides(assignments),
+                              base_dir=None if path is None else Path(path).resolve().parent)
 
 
 def summarise(out_dir: Path, comparison: Comparison) -> list[dict[str, Any]]:
@@ -110,7 +117,7 @@ def summarise(out_dir: Path, comparison: Comparison) -> list[dict[str, Any]]:
             path = out_dir / name / "trials.h5"
             if not path.exists():
                 continue
-            data = read_case(path)
+            data = read_case(path, signals=False)
             m, attrs = data["metrics"], data["attrs"]
             errors = m["max_abs_e"]
             below = np.flatnonzero(np.all(errors < attrs["epsilon"], axis=1)) if len(errors) else np.array([])
@@ -157,18 +164,22 @@ def plot_comparison(rows: list[dict[str, Any]], comparison: Comparison, path: Pa
     columns = min(3, count)
     lines = (count + columns - 1) // columns
     figure, axes = plt.subplots(lines, columns, figsize=(5.4 * columns, 3.8 * lines), squeeze=False)
-    colours = plt.get_cmap("tab10")
     for index, scenario in enumerate(comparison.scenarios):
         axis = axes[index // columns, index % columns]
-        for k, controller in enumerate(comparison.controllers):
+        curves, status = {}, {}
+        for controller in comparison.controllers:
             row = next((r for r in rows if r["scenario"] == scenario and r["controller"] == controller), None)
             if row is None or len(row["worst"]) == 0:
                 continue
-            style = "--" if row["status"] == "diverged" else "-"
-            axis.semilogy(row["iterations"], row["worst"], style, color=colours(k % 10), linewidth=1.2,
-                          label=controller + (" (diverged)" if row["status"] == "diverged" else ""))
+            curves[controller], status[controller] = (row["iterations"], row["worst"]), row["status"]
             epsilon = row["epsilon"]
-        axis.axhline(epsilon, color="k", linestyle=":", linewidth=0.9)
+        styles = curve_styles(curves)
+        for controller, (x, y) in curves.items():
+            style = dict(styles[controller], color=COLOURS[list(comparison.controllers).index(controller) % 10])
+            if status[controller] == "diverged":
+                style.update(linestyle=":", label=style["label"] + " (diverged)")
+            axis.semilogy(x, y, **style)
+        axis.axhline(epsilon, color="0.4", linestyle=(0, (1, 2)), linewidth=0.9)
         axis.set_title(scenario)
         axis.set_xlabel("iteration")
         axis.set_ylabel("max over joints of max |e_j| (rad)")
@@ -178,12 +189,18 @@ def plot_comparison(rows: list[dict[str, Any]], comparison: Comparison, path: Pa
     handles, labels = [], []
     for axis in axes.flat:
         for handle, label in zip(*axis.get_legend_handles_labels()):
-            label = label.replace(" (diverged)", "")
+            label = label.replace(" (diverged)", "").split(" (= ")[0]
             if label not in labels:
                 handles.append(handle)
                 labels.append(label)
     figure.legend(handles, labels, loc="lower center", ncol=min(5, len(labels)), bbox_to_anchor=(0.5, 0.0))
-    figure.suptitle("Error against iteration for every controller, per scenario (dotted: ε; dashed: diverged)")
+    for axis in axes.flat:
+        if axis.get_legend_handles_labels()[0]:
+            twins = [label for label in axis.get_legend_handles_labels()[1] if " (= " in label]
+            if twins:
+                axis.text(0.98, 0.02, "\n".join(twins), transform=axis.transAxes, ha="right", va="bottom", fontsize=7)
+    figure.suptitle("Error against iteration for every controller, per scenario (grey dotted: ε; dotted: diverged; "
+                    "a line equal to another is named in the corner)")
     figure.tight_layout(rect=(0, 0.06, 1, 0.97))
     with atomic_path(path) as temporary:
         figure.savefig(temporary, dpi=100, format="png", bbox_inches="tight")

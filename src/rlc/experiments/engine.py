@@ -40,6 +40,8 @@ MAX_ATTEMPTS = 5
 """Submissions of one task that landed on a refused worker, before it is reported as failed."""
 POLL_S = 0.05
 """How often the delivery loop looks for finished tasks and checks that workers remain, s."""
+TASK_GROUP = "rlc-task"
+"""The name of every task of a run on the cluster (the first element of its key)."""
 
 
 class EngineError(RLCError):
@@ -297,7 +299,11 @@ def _deliver(client, function, payloads, options, on_result, on_failure, notice,
     refused: set[str] = set()
 
     def submit(key: str, attempt: int) -> None:
-        future = client.submit(guarded, function, payloads[key], __version__, key=f"{key}#{attempt}", pure=False)
+        # One task group for the whole run (a tuple key's group is its first element): the scheduler then queues
+        # the tasks itself and hands each to the next free worker (worker saturation 1.0), also to a worker that
+        # joins later; a key of its own per task would be a group of one, assigned to a worker at submission.
+        future = client.submit(guarded, function, payloads[key], __version__, key=(TASK_GROUP, key, attempt),
+                               pure=False)
         pending[future.key] = (key, attempt, future)
         ac.add(future)
 

@@ -7,6 +7,8 @@ whose feedback alone is beyond what its sampling period supports, gets a warning
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,7 +48,7 @@ def check_law(name: str, key: str, law: object, partition: Partition, reference:
     ts = sample_period
     if not isinstance(law, RLCGains) or law.is_pd:
         return GainCheck(f"{name}: no sampled-data gain check for this law", ())
-    analysis = law.gain_analysis(partition, reference, sample_period=ts, delay=delay)
+    analysis = _analysis(law, partition, reference, ts, delay)
     if analysis is None:
         return GainCheck(f"{name}: no sampled-data gain check (the partition knows no nominal inertia)", ())
     limit = beta_ff_limit(law, analysis)
@@ -88,6 +90,23 @@ def predicted_beta_ff_limit(setup: CaseSetup) -> float | None:
     analysis = law.gain_analysis(setup.partition, _reference(setup), sample_period=setup.options.sample_period,
                                  delay=loop_delay(setup))
     return None if analysis is None else beta_ff_limit(law, analysis)
+
+
+_ANALYSES: dict[tuple, object] = {}
+"""Analyses already made, by what they depend on (cases of one config often share them)."""
+
+
+def _analysis(law: RLCGains, partition, reference: np.ndarray, ts: float, delay: float):
+    """``law.gain_analysis`` of this task, once per (the gains it reads, partition, reference, T_s, delay) for
+    partitions that are dataclasses (whose ``repr`` is their value)."""
+    if not dataclasses.is_dataclass(partition):
+        return law.gain_analysis(partition, reference, sample_period=ts, delay=delay)
+    gains = (law.is_pd, law.beta_ff, law.beta_fb, law.switching == "sgn" or law.boundary_layer, law.robust_part)
+    key = (gains, repr(partition), hashlib.sha256(np.ascontiguousarray(reference).tobytes()).hexdigest(), ts,
+           delay)
+    if key not in _ANALYSES:
+        _ANALYSES[key] = law.gain_analysis(partition, reference, sample_period=ts, delay=delay)
+    return _ANALYSES[key]
 
 
 def loop_delay(setup: CaseSetup) -> float:

@@ -8,12 +8,14 @@ all cases.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rlc.atomic import atomic_path  # noqa: E402
@@ -22,11 +24,21 @@ from rlc.experiments.storage import read_case  # noqa: E402
 PAPER_FIGURES = {"reset": "Figures 1–2", "repetitive": "Figures 3–4"}
 
 
-def _save(figure: plt.Figure, path: Path) -> Path:
+def _save(figure: plt.Figure, path: Path, *, laid_out: bool = False) -> Path:
+    """Write ``figure`` as PNG (atomically) and close it; a figure ``laid_out`` by hand is drawn once, any other
+    is cropped to its contents (which costs a second drawing)."""
     with atomic_path(path) as temporary:
-        figure.savefig(temporary, dpi=110, format="png", bbox_inches="tight")
+        figure.savefig(temporary, dpi=110, format="png", **({} if laid_out else {"bbox_inches": "tight"}))
     plt.close(figure)
     return path
+
+
+def _log_minor_ticks(axis) -> None:
+    """Minor ticks at 2 and 5 of each decade (far cheaper to draw than all eight), labelled when the axis spans
+    little more than a decade (else it would show one number)."""
+    axis.yaxis.set_minor_locator(matplotlib.ticker.LogLocator(subs=(2.0, 5.0)))
+    axis.yaxis.set_minor_formatter(matplotlib.ticker.LogFormatterSciNotation(labelOnlyBase=False,
+                                                                             minor_thresholds=(1.2, 1.2)))
 
 
 def _iteration_axis(mode: str) -> str:
@@ -48,23 +60,28 @@ def common_unit(units: list[str]) -> str:
     return units[0] if len(set(units)) == 1 else "mixed units"
 
 
-def plot_max_error(case: str, data: dict, folder: Path) -> Path:
+def plot_max_error(case: str, data: dict, folder: Path) -> Path | None:
     """Max |e_j| against iteration for each joint, log scale, with ε (the paper's Figures 1–4)."""
     m, attrs = data["metrics"], data["attrs"]
+    if len(m["iteration"]) == 0:
+        return None
     errors, iterations = m["max_abs_e"], m["iteration"]
     n = errors.shape[1]
-    figure, axes = plt.subplots(1, n, figsize=(5.2 * n, 3.6), squeeze=False)
+    width = 5.2 * n
+    figure, axes = plt.subplots(1, n, figsize=(width, 3.6), squeeze=False)
+    figure.subplots_adjust(left=1.0 / width, right=1.0 - 0.15 / width, bottom=0.14, top=0.86, wspace=0.38)
     for j, axis in enumerate(axes[0]):
         name, unit = channel(attrs, j)
         axis.semilogy(iterations, errors[:, j], marker="o", markersize=2.5, linewidth=1.2, label=name)
         axis.axhline(attrs["epsilon"], color="k", linestyle="--", linewidth=0.9, label="ε")
         axis.set_xlabel(_iteration_axis(attrs["mode"]))
         axis.set_ylabel(f"max |e| of {name} ({unit})")
+        _log_minor_ticks(axis)
         axis.grid(True, which="both", alpha=0.3)
         axis.legend()
     label = PAPER_FIGURES.get(attrs["mode"], "")
     figure.suptitle(f"{case}: maximum tracking error ({attrs['mode']} mode){' — cf. paper ' + label if label else ''}")
-    return _save(figure, folder / f"{case}_max_error.png")
+    return _save(figure, folder / f"{case}_max_error.png", laid_out=True)
 
 
 def plot_tracking(case: str, data: dict, folder: Path) -> Path | None:
@@ -72,7 +89,7 @@ def plot_tracking(case: str, data: dict, folder: Path) -> Path | None:
     if len(data["iteration"]) == 0:
         return None
     n = data["u"].shape[2]
-    figure, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex="col")
+    figure, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex="col", layout="constrained")
     for column, index in enumerate((0, -1)):
         t = data["time"][index] - data["time"][index][0]
         error = data["x_desired"][index][:, :n] - data["x"][index][:, :n]
@@ -92,25 +109,37 @@ def plot_tracking(case: str, data: dict, folder: Path) -> Path | None:
     return _save(figure, folder / f"{case}_tracking.png")
 
 
+MEMORY_NOTE = ("v need not equal γ entry by entry: learning drives A(x̄_d)(γ − v) to zero along the task, so entries "
+               "whose columns of A are nearly proportional there (a term times a near-constant signal and a constant "
+               "term) share what they learn, and an entry the task hardly excites keeps what it had.")
+
+
 def plot_memory(case: str, data: dict, folder: Path) -> Path | None:
-    """The learned memory v against the true γ for the time-varying entries of γ (the κ terms)."""
-    if "gamma_true" not in data:
+    """The learned memory v against the true γ for the time-varying entries of γ (the κ terms), each named."""
+    attrs = data["attrs"]
+    if "gamma_true" not in data or not attrs.get("memory_learns_gamma", False):
         return None
     gamma, memory = data["gamma_true"], data["memory_final"]
+    if memory.shape != gamma.shape:
+        return None
     varying = np.flatnonzero(np.ptp(gamma, axis=0) > 1e-9)[:4]
     if varying.size == 0:
         return None
-    t = np.arange(gamma.shape[0]) * data["attrs"]["sample_period_s"]
-    figure, axes = plt.subplots(1, varying.size, figsize=(4.2 * varying.size, 3.4), squeeze=False)
+    names = list(attrs.get("parameter_names") or [])
+    t = np.arange(gamma.shape[0]) * attrs["sample_period_s"]
+    figure, axes = plt.subplots(1, varying.size, figsize=(4.2 * varying.size, 3.8), squeeze=False,
+                                layout="constrained")
     for axis, column in zip(axes[0], varying):
         axis.plot(t, gamma[:, column], "k--", label="true γ")
         axis.plot(t, memory[:, column], label="learned v")
-        axis.set_title(f"entry {column}")
+        name = names[column] if column < len(names) else f"entry {column}"
+        axis.set_title(f"γ[{column}] = {name}", fontsize=9)
         axis.set_xlabel("t within the period (s)")
         axis.grid(True, alpha=0.3)
-        axis.legend()
+        axis.legend(fontsize=8)
     axes[0, 0].set_ylabel("γ, v (units of γ)")
-    figure.suptitle(f"{case}: learned memory after the last iteration against the true γ(t)", y=1.04)
+    figure.suptitle(f"{case}: learned memory after the last iteration against the true γ(t)")
+    figure.text(0.5, -0.02, "\n".join(textwrap.wrap(MEMORY_NOTE, 150)), ha="center", va="top", fontsize=8)
     return _save(figure, folder / f"{case}_memory.png")
 
 
@@ -126,7 +155,13 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     axes[0].set_title("evaluation function E_i = ∫‖γ − v_i‖² dt (eq. 13)")
     axes[1].plot(m["iteration"], m["dE"], marker="o", markersize=2.5, label="ΔE_i")
     axes[1].plot(m["iteration"], m["dE_bound"], linestyle="--", label="bound of (19)")
-    axes[1].set_yscale("symlog", linthresh=1e-6)
+    scale = float(np.max(np.abs(np.concatenate([m["dE"], m["dE_bound"]])))) or 1.0
+    threshold = max(scale * 1e-4, float(np.min(np.abs(m["dE_bound"][m["dE_bound"] != 0]), initial=scale)) * 0.5)
+    axes[1].set_yscale("symlog", linthresh=threshold, linscale=0.5)
+    axes[1].yaxis.set_major_locator(matplotlib.ticker.SymmetricalLogLocator(
+        base=10, linthresh=threshold, subs=[1.0]))
+    axes[1].yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    _thin_ticks(axes[1], 9, keep_out=3.0 * threshold)
     axes[1].set_ylabel("ΔE_i")
     axes[1].set_xlabel(axis_name)
     violated = m["dE"] > m["dE_bound"]
@@ -140,38 +175,87 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     return _save(figure, folder / f"{case}_evaluation.png")
 
 
+LINE_STYLES = ("-", (0, (5, 2)), (0, (6, 2, 1.5, 2)))
+"""Solid, dashed, dash-dotted: nearly equal curves of different styles both show (dotted means ε or diverged)."""
+COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#000000", "#bcbd22",
+           "#17becf")
+"""Matplotlib's tab10 with black for its grey (a grey line is hard to see on the grid)."""
+
+
+def curve_styles(curves: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, dict]:
+    """Line options per named curve: a colour and a line style each (so nearly equal curves both show), and for a
+    curve equal to an earlier one a thinner line and ``(= other)`` in its label, so that no curve hides another
+    without saying so."""
+    styles: dict[str, dict] = {}
+    seen: list[tuple[str, np.ndarray, np.ndarray]] = []
+    for index, (name, (x, y)) in enumerate(curves.items()):
+        twin = next((other for other, ox, oy in seen if len(ox) == len(x) and np.array_equal(ox, x)
+                     and np.allclose(oy, y, rtol=1e-9, atol=0.0)), None)
+        styles[name] = {"color": COLOURS[index % 10], "linestyle": LINE_STYLES[index % 3],
+                        "linewidth": 1.0 if twin else 1.4, "label": f"{name} (= {twin})" if twin else name}
+        seen.append((name, np.asarray(x), np.asarray(y)))
+    return styles
+
+
+def _thin_ticks(axis, count: int, *, keep_out: float = 0.0) -> None:
+    """Keep at most ``count`` major y ticks (every second one, or third, ...), always 0, none with
+    ``0 < |tick| < keep_out`` (they would crowd 0 on a symmetric log scale)."""
+    low, high = axis.get_ylim()
+    ticks = [t for t in axis.get_yticks() if low <= t <= high and not 0 < abs(t) < keep_out]
+    step = max(1, -(-len(ticks) // count))
+    zero = min(range(len(ticks)), key=lambda i: abs(ticks[i])) if ticks else 0
+    axis.set_yticks([t for i, t in enumerate(ticks) if (i - zero) % step == 0])
+
+
 def plot_summary(cases: dict[str, dict], folder: Path) -> Path:
     """All cases on one page: the worst joint's max error against iteration."""
     figure, axis = plt.subplots(figsize=(8, 4.5))
-    styles = ("-", "--", ":", "-.")
-    for index, (case, data) in enumerate(cases.items()):
-        m = data["metrics"]
-        if len(m["iteration"]):
-            axis.semilogy(m["iteration"], m["max_abs_e"].max(axis=1), styles[index % len(styles)], label=case,
-                          linewidth=1.3)
-    epsilons = {data["attrs"]["epsilon"] for data in cases.values()}
-    for epsilon in epsilons:
-        axis.axhline(epsilon, color="k", linestyle="--", linewidth=0.9)
+    figure.subplots_adjust(left=0.1, right=0.98, bottom=0.11, top=0.93)
+    curves = {case: (data["metrics"]["iteration"], data["metrics"]["max_abs_e"].max(axis=1))
+              for case, data in cases.items() if len(data["metrics"]["iteration"])}
+    for case, (x, y) in curves.items():
+        style = curve_styles(curves)[case]
+        axis.semilogy(x, y, **style)
+    epsilons = sorted({data["attrs"]["epsilon"] for data in cases.values()})
+    for k, epsilon in enumerate(epsilons):
+        axis.axhline(epsilon, color="0.35", linestyle=(0, (1, 2)), linewidth=1.2,
+                     label="ε" if k == 0 else None)
     axis.set_xlabel("iteration (period)")
     units = {unit for data in cases.values() for unit in data["attrs"]["output_units"]}
     axis.set_ylabel(f"max over channels of max |e_j| ({units.pop() if len(units) == 1 else 'mixed units'})")
     axis.grid(True, which="both", alpha=0.3)
-    axis.legend(fontsize=8)
-    axis.set_title("all cases (dashed: ε)")
-    return _save(figure, folder / "summary_max_error.png")
+    axis.legend(fontsize=8, ncol=2 if len(cases) > 6 else 1)
+    axis.set_title("all cases: the worst channel's max error (dotted grey: ε)")
+    _log_minor_ticks(axis)
+    return _save(figure, folder / "summary_max_error.png", laid_out=True)
 
 
-def plot_results(out_dir: str | Path, case_names: list[str]) -> dict[str, list[Path]]:
-    """Draw every figure of the saved cases into ``out_dir/figures``; returns the files per case."""
+FIGURES = ("max_error", "tracking", "memory", "evaluation")
+"""Per-case figures, in the order they are drawn."""
+DRAW = {"max_error": plot_max_error, "tracking": plot_tracking, "memory": plot_memory, "evaluation": plot_evaluation}
+"""How each figure is drawn: ``DRAW[kind](case, data, folder)``, a path or None when the case has none."""
+
+
+def plot_case(record: str | Path, case: str, folder: str | Path, kinds: tuple[str, ...] = FIGURES) -> list[Path]:
+    """Draw the figures ``kinds`` of one saved case (its ``trials.h5``) into ``folder``; returns the files."""
+    data = read_case(record)
+    drawn = [DRAW[kind](case, data, Path(folder)) for kind in kinds]
+    return [path for path in drawn if path is not None]
+
+
+def plot_cases_summary(out_dir: str | Path, case_names: list[str], folder: str | Path) -> Path:
+    """The summary page of the saved cases into ``folder``."""
+    out_dir = Path(out_dir)
+    cases = {case: read_case(out_dir / case / "trials.h5", signals=False) for case in case_names}
+    return plot_summary(cases, Path(folder))
+
+
+def plot_results(out_dir: str | Path, case_names: list[str], kinds: tuple[str, ...] = FIGURES) -> dict[str, list[Path]]:
+    """Draw the figures ``kinds`` of the saved cases and the summary into ``out_dir/figures`` (in this process);
+    returns the files per case."""
     out_dir = Path(out_dir)
     folder = out_dir / "figures"
     folder.mkdir(parents=True, exist_ok=True)
-    loaded = {case: read_case(out_dir / case / "trials.h5") for case in case_names}
-    drawn: dict[str, list[Path]] = {}
-    for case, data in loaded.items():
-        paths = [plot_max_error(case, data, folder) if len(data["metrics"]["iteration"]) else None,
-                 plot_tracking(case, data, folder), plot_memory(case, data, folder),
-                 plot_evaluation(case, data, folder)]
-        drawn[case] = [p for p in paths if p is not None]
-    drawn["summary"] = [plot_summary(loaded, folder)]
+    drawn = {case: plot_case(out_dir / case / "trials.h5", case, folder, kinds) for case in case_names}
+    drawn["summary"] = [plot_cases_summary(out_dir, case_names, folder)]
     return drawn

@@ -74,34 +74,57 @@ class Checkpointer:
         child.close()
         self.written: list[int] = []
         self.failures: list[str] = []
+        self._gone = False
+
+    def _child_gone(self) -> None:
+        """Record once that the child died: no checkpoints from now on (the owner saves at the end)."""
+        self._gone = True
+        self._process.join(1.0)
+        self.failures.append(
+            f"the checkpoint process ended (exit code {self._process.exitcode}): no more checkpoints in this run. "
+            "A script that runs a session must keep its top level under `if __name__ == \"__main__\":` (the "
+            "checkpoint process imports the script)")
 
     def request(self, record: dict[str, object]) -> None:
         """Ask for a checkpoint of the buffer with identity ``record`` (returns at once)."""
-        self._connection.send(record)
+        if self._gone:
+            return
+        try:
+            self._connection.send(record)
+        except OSError:        # BrokenPipeError: the child is gone
+            self._child_gone()
 
-    def poll(self) -> None:
-        """Collect the answers that arrived (``written`` iterations, ``failures`` messages)."""
-        while self._connection.poll():
-            status, iteration, message = self._connection.recv()
+    def poll(self, *, ending: bool = False) -> None:
+        """Collect the answers that arrived (``written`` iterations, ``failures`` messages); ``ending``: the child
+        was told to stop, so its end is no failure."""
+        while not self._gone and not self._connection.closed:
+            try:
+                if not self._connection.poll():
+                    return
+                status, iteration, message = self._connection.recv()
+            except (EOFError, OSError):
+                if not ending:
+                    self._child_gone()
+                return
             if status == "ok":
                 self.written.append(int(iteration))
             else:
                 self.failures.append(f"checkpoint after period {iteration} failed: {message}")
 
     def close(self, *, timeout: float = 30.0) -> None:
-        """Wait for the pending checkpoints, stop the child and free the shared memory."""
-        try:
-            self._connection.send(None)
-        except (BrokenPipeError, OSError):
-            pass
+        """Wait for the pending checkpoints and stop the child (again: nothing)."""
+        if self._connection.closed:
+            return
+        if not self._gone:
+            try:
+                self._connection.send(None)
+            except OSError:
+                pass
         self._process.join(timeout)
         if self._process.is_alive():
             self._process.kill()
             self._process.join(5.0)
-        try:
-            self.poll()
-        except (EOFError, OSError):
-            pass
+        self.poll(ending=True)
         self._connection.close()
 
     def release(self) -> None:

@@ -1,0 +1,52 @@
+"""Entry point of the ``rlc`` command (``python -m rlc``): the CLI with Ctrl-C and usage errors as exit codes.
+
+Ctrl-C that arrives before a command handles it (while Python imports the CLI, say) exits 130 with one line,
+never a traceback; one that arrives after the command ended changes nothing; what a command does on Ctrl-C is
+:mod:`rlc.cli`'s.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import signal
+import sys
+
+EXIT_INTERRUPTED = 130
+
+
+def main() -> None:
+    """Run the ``rlc`` command line and exit with its status."""
+    try:
+        from rlc.cli import INTERRUPTED, app
+
+        try:
+            code = app(standalone_mode=False)
+            if code == EXIT_INTERRUPTED and not INTERRUPTED["reported"]:
+                sys.stderr.write("interrupted (Ctrl-C)\n")
+        except Exception as error:  # the CLI library's usage errors: shown as it would show them
+            if not (hasattr(error, "show") and hasattr(error, "exit_code")):
+                raise
+            error.show()
+            code = error.exit_code
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted (Ctrl-C)\n")
+        code = EXIT_INTERRUPTED
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the work is done: a late Ctrl-C must not kill the exit
+    _exit(code if isinstance(code, int) else 0)
+
+
+def _exit(code: int) -> None:
+    """Exit once the command is done: flush, run the ``atexit`` handlers (they stop helper processes and remove
+    what they leave), then end the process without tearing the interpreter down, which takes 0.2–0.3 s once the
+    compiled kernels are loaded and serves nothing here (every file is already written and closed)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+if __name__ == "__main__":
+    main()
