@@ -104,9 +104,9 @@ def test_rlc_learns_the_example_task_and_the_saved_memory_resumes(arm, tmp_path)
     assert first.returncode == 0, first.stdout + first.stderr      # no reflex, no fault
     run = metrics(tmp_path / "first")
     worst = run["worst_error_rad"]
-    # Learning: the error of the last periods is a fraction of the first period's (the median of five, so that
-    # one period disturbed by this VM's scheduling does not decide it; measured 16x on an idle machine).
-    assert len(worst) == 20 and worst[0] / np.median(worst[-5:]) >= 4.0, (worst, run["lost_samples"])
+    # Learning: the last period's worst error at most a fifth of the first's (measured 16x on an idle machine; in
+    # its own process, as here, the bridge is not disturbed by the test process's threads).
+    assert len(worst) == 20 and worst[0] / worst[-1] >= 5.0, (worst, run["lost_samples"], run["late_samples"])
     assert run["max_torque_rate_Nm_s"].max() <= RATE_LIMIT + 1e-6
     _, identity = read_memory(tmp_path / "first" / "memory.npz")
     assert identity["iteration"] == 20 and identity["partition"] == "serial_fr3_nogravity"
