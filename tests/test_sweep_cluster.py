@@ -161,7 +161,7 @@ def test_a_worker_with_another_rlc_version_is_refused(cluster, observer, tmp_pat
 
 def test_a_worker_that_joins_later_with_another_version_is_refused_and_its_point_goes_elsewhere(cluster, tmp_path):
     config = tmp_path / "points.toml"
-    config.write_text(SLOW_POINTS.format(iterations=20, samples=12))
+    config.write_text(SLOW_POINTS.format(iterations=100, samples=12))
     out = tmp_path / "out"
     sweep = sweep_command(config, out, "--scheduler", cluster.address)
     said: list[str] = []
@@ -169,12 +169,14 @@ def test_a_worker_that_joins_later_with_another_version_is_refused_and_its_point
     reader.start()
     deadline = time.monotonic() + 120
     while not (out / "points.jsonl").exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
+        time.sleep(0.01)
     # The good workers pause, so a point still queued can only go to the worker that joins now (no race between
     # the sweep's end and the new worker's start-up); they resume once the sweep has refused it.
     for name in ("w1", "w2"):
         cluster.signal(name, signal.SIGSTOP)
     try:
+        paused_at = len((out / "points.jsonl").read_text().splitlines())
+        assert paused_at < 12, "every point finished before the workers paused: make the points longer"
         late = cluster.start_worker_with_version("late", "9.9.9")
         deadline = time.monotonic() + 120
         while not any("joined during the run" in line for line in said) and time.monotonic() < deadline:
