@@ -55,12 +55,20 @@ def fresh_process(cache_dir: str) -> list[float]:
 
 def best_of(repeats: int, function) -> float:
     """Smallest wall time of ``repeats`` calls, s."""
-    times = []
+    return best_interleaved(repeats, function)[0]
+
+
+def best_interleaved(repeats: int, *functions) -> list[float]:
+    """Smallest wall time of each of ``functions`` over ``repeats`` rounds that call each once in turn, s: what the
+    machine's other work does to one, it does to the others in the same round (the ratios of these are stable
+    where best-of-N of one function and then of the other was not: 1.18 to 1.65 in three runs)."""
+    times = [[] for _ in functions]
     for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        for function, taken in zip(functions, times):
+            start = time.perf_counter()
+            function()
+            taken.append(time.perf_counter() - start)
+    return [min(taken) for taken in times]
 
 
 def main() -> None:
@@ -100,7 +108,6 @@ def main() -> None:
         return memory
 
     kernel_run()
-    compiled_samples_per_s = periods * n / best_of(3, kernel_run)
 
     # the same law written out by hand, checked to give the same trial
     model = plant.parameters
@@ -117,7 +124,9 @@ def main() -> None:
 
     np.testing.assert_allclose(hand_run(3), kernel_run(3), rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(hand_logs[0], logs.x, rtol=0, atol=1e-10)
-    handwritten_samples_per_s = periods * n / best_of(3, hand_run)
+    compiled_s, hand_s = best_interleaved(7, kernel_run, hand_run)
+    compiled_samples_per_s = periods * n / compiled_s
+    handwritten_samples_per_s = periods * n / hand_s
 
     def simulate_run():
         simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset", iterations=periods, keep=KEEP_NONE)
@@ -125,9 +134,9 @@ def main() -> None:
     simulate_samples_per_s = periods * n / best_of(3, simulate_run)
     memory = np.zeros((n, partition.n_learned))
     law_part = Part(law.kernel_params(context, partition), law.init_state(memory, partition, context))
-    one_loop = best_of(20, lambda: loop(reference[0, :4].copy(), 0.0, *fixed, law_part, actuator_part, limits, logs))
-    one_simulate = best_of(20, lambda: simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset",
-                                                iterations=1))
+    one_loop, one_simulate = best_interleaved(
+        30, lambda: loop(reference[0, :4].copy(), 0.0, *fixed, law_part, actuator_part, limits, logs),
+        lambda: simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset", iterations=1))
 
     def reference_run():
         simulate(plant, partition, trajectory, controller=RLCGains(), mode="reset", iterations=1, engine="reference")

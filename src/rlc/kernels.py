@@ -19,6 +19,10 @@ import numba as nb
 
 _DIGESTS: dict[int, str] = {}
 """Digest of the sources behind each specialised kernel, by ``id`` of the kernel."""
+ERROR_MODEL = "numpy"
+"""Numba's error model of the specialised kernels: a division by zero gives inf or NaN (no check per division);
+the loops' bounds on state and input catch a non-finite value and report it as a divergence. Part of the kernels'
+names, so machine code cached under another model is never loaded."""
 
 
 def is_compiled(function: Callable[..., object]) -> bool:
@@ -84,8 +88,7 @@ def specialise(template: Callable[..., object], label: str, bindings: dict[str, 
     """
     constants = dict(constants or {})
     fingerprint = source_fingerprint([template, *bindings.values()])
-    if constants:
-        fingerprint = hashlib.sha256((fingerprint + repr(sorted(constants.items()))).encode()).hexdigest()[:12]
+    fingerprint = hashlib.sha256((fingerprint + ERROR_MODEL + repr(sorted(constants.items()))).encode()).hexdigest()[:12]
     name = f"{template.__name__.strip('_')}__{label}__{fingerprint}"
     code = template.__code__.replace(co_name=name, co_qualname=name)
     namespace = dict(template.__globals__)
@@ -93,7 +96,8 @@ def specialise(template: Callable[..., object], label: str, bindings: dict[str, 
     namespace.update(constants)
     function = types.FunctionType(code, namespace, name)
     if all(is_compiled(binding) for binding in bindings.values()):
-        function = nb.njit(cache=True, inline="always")(function) if inline else nb.njit(cache=True)(function)
+        options = {"cache": True, "error_model": ERROR_MODEL, **({"inline": "always"} if inline else {})}
+        function = nb.njit(**options)(function)
     digest = hashlib.sha256(fingerprint.encode())
     _DIGESTS[id(function)] = digest.hexdigest()
     return function
