@@ -77,7 +77,7 @@ def plot_max_error(case: str, data: dict, folder: Path) -> Path | None:
         axis.set_xlabel(_iteration_axis(attrs["mode"]))
         axis.set_ylabel(f"max |e| of {name} ({unit})")
         _log_minor_ticks(axis)
-        axis.grid(True, which="both", alpha=0.3)
+        axis.grid(True, which="major", alpha=0.3)
         axis.legend()
     label = PAPER_FIGURES.get(attrs["mode"], "")
     figure.suptitle(f"{case}: maximum tracking error ({attrs['mode']} mode){' — cf. paper ' + label if label else ''}")
@@ -223,7 +223,7 @@ def plot_summary(cases: dict[str, dict], folder: Path) -> Path:
     axis.set_xlabel("iteration (period)")
     units = {unit for data in cases.values() for unit in data["attrs"]["output_units"]}
     axis.set_ylabel(f"max over channels of max |e_j| ({units.pop() if len(units) == 1 else 'mixed units'})")
-    axis.grid(True, which="both", alpha=0.3)
+    axis.grid(True, which="major", alpha=0.3)
     axis.legend(fontsize=8, ncol=2 if len(cases) > 6 else 1)
     axis.set_title("all cases: the worst channel's max error (dotted grey: ε)")
     _log_minor_ticks(axis)
