@@ -29,7 +29,7 @@ pytestmark = pytest.mark.arm
 EXAMPLE = ROOT / "examples" / "franka.toml"
 HOST = "127.0.0.1"
 RLC = str(Path(sys.executable).parent / "rlc")
-RATE_LIMIT = 450.0     # the example's safety.torque_rate, N·m/s (the arm's reflex: 1000)
+RATE_LIMIT = 300.0     # the example's safety.torque_rate, N·m/s (the arm's reflex: 1000)
 
 
 @pytest.fixture(scope="module")

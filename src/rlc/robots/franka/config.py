@@ -97,8 +97,8 @@ class ApproachSection(_Section):
 class SafetySection(_Section):
     """What faults the controller and how it stops (:class:`rlc.control.safety.SafetyLimits`)."""
 
-    torque_rate: float = key(450.0, "largest change of the commanded torque (the arm's reflex is at 1000, and one "
-                                    "missed state doubles the step it sees)", "N·m/s", gt=0.0, **Finite)
+    torque_rate: float = key(300.0, "largest change of the commanded torque (the arm's reflex is at 1000; a robot "
+                                    "that misses commands sees several steps as one)", "N·m/s", gt=0.0, **Finite)
     torque: list[float] | None = key(None, "output clip per joint (default: the arm's torque limits)", "N·m")
     error_rad: float = key(0.3, "largest joint tracking error before the controller faults", "rad", gt=0.0,
                            **Finite)
