@@ -32,6 +32,9 @@ from rlc.partitions.base import Partition
 from rlc.trajectory import Trajectory, fingerprint, reference_samples
 from rlc.validation import finite_array
 
+DEFAULT_SAFETY = SafetyLimits()
+"""The bounds of a controller given none (frozen: one instance serves every controller)."""
+
 
 def _online_step(k, t, y, reference, coefficients, partition_params, a, params, state, sigma, u):  # pragma: no cover
     """σ, ``A`` (if compiled and needed), the bounds (if needed) and the law's command for one sample."""
@@ -182,7 +185,7 @@ class OnlineController:
             memory_buffer[...] = initial
             initial = memory_buffer
         self.torque_limit = np.full(n, np.inf) if torque_limit is None else np.array(torque_limit, dtype=float)
-        if self.torque_limit.shape != (n,) or np.any(np.isnan(self.torque_limit)) or np.any(self.torque_limit <= 0):
+        if self.torque_limit.shape != (n,) or not np.all(self.torque_limit > 0.0):  # (NaN > 0 is False)
             raise ShapeError(f"torque_limit must be {n} positive values (inf for none), got {torque_limit!r}")
         self.limit_known = bool(limit_known)
         known_limit = self.torque_limit if self.limit_known else np.full(n, np.inf)
@@ -209,9 +212,10 @@ class OnlineController:
         self._state_dim = partition.order * n
         self._reference_length = (partition.order + 1) * n
         self._coefficients = partition.surface.full_coefficients()
-        self.safety = SafetyLimits() if safety is None else safety
-        self._guard = Guard(self.safety, n_channels=n, state_dim=self._state_dim, sample_period=self.sample_period,
-                            output_limit=self.torque_limit)
+        self.safety = DEFAULT_SAFETY if safety is None else safety
+        # The default bounds are valid by construction and a simulation never steps through them: their guard is
+        # built on first use. Bounds a caller gives are checked here, before anything runs.
+        self._built_guard = None if safety is None else self._new_guard()
         self._check_sigma = self.safety.sigma is not None
         self._check_error = self.safety.error is not None
         self._sigma = np.zeros(n)
@@ -226,6 +230,17 @@ class OnlineController:
         self._base = 0            # absolute index of this period's sample 0 (counted over all periods)
         self._last = None         # absolute index of the last sample stepped (None: nothing to be late against)
         self._last_in_period = -1
+
+    def _new_guard(self) -> Guard:
+        return Guard(self.safety, n_channels=self.partition.n_channels, state_dim=self._state_dim,
+                     sample_period=self.sample_period, output_limit=self.torque_limit)
+
+    @property
+    def _guard(self) -> Guard:
+        """The safety bounds resolved for this controller (built on first use for the default bounds)."""
+        if self._built_guard is None:
+            self._built_guard = self._new_guard()
+        return self._built_guard
 
     # ------------------------------------------------------------------ what the controller holds
 

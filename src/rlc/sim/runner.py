@@ -10,6 +10,7 @@ their sampled signals (:mod:`rlc.sim.keep`). The runner knows no law: a law eval
 from __future__ import annotations
 
 import functools
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -293,7 +294,8 @@ def simulate(
                     mode=mode.name, iteration=i, time=time, result=finished(),
                 )
             metrics = _iteration_metrics(i, reference, logs, n, ts)
-            metrics["memory_rms"] = float(np.sqrt(np.mean(online.memory**2))) if online.memory.size else 0.0
+            flat = online.memory.reshape(-1)
+            metrics["memory_rms"] = math.sqrt(float(flat @ flat) / flat.size) if flat.size else 0.0
             if evaluate is not None:
                 metrics.update(evaluate(memory_before, online.memory, logs.x, logs.sigma))
             if keep.keeps(i - first, iterations):
