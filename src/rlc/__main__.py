@@ -13,10 +13,17 @@ import signal
 import sys
 
 EXIT_INTERRUPTED = 130
+SINGLE_THREADED_MATH = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""Set to 1 unless the user set them: rlc's matrices are tiny, and an idle OpenBLAS pool spins on every core after a
+call. With the figures drawn by a worker process beside the simulation on two cores, the spinning pools of the two
+processes cost the paper experiment's six cases 1.79 s of simulation instead of 0.94–1.27 s. The figure worker and
+the sweep workers inherit the setting."""
 
 
 def main() -> None:
     """Run the ``rlc`` command line and exit with its status."""
+    for variable in SINGLE_THREADED_MATH:
+        os.environ.setdefault(variable, "1")
     try:
         from rlc.cli import INTERRUPTED, app
 

@@ -295,7 +295,8 @@ def simulate(
                 )
             metrics = _iteration_metrics(i, reference, logs, n, ts)
             flat = online.memory.reshape(-1)
-            metrics["memory_rms"] = math.sqrt(float(flat @ flat) / flat.size) if flat.size else 0.0
+            # einsum, not a dot product: no BLAS call, so no BLAS thread pool woken to spin beside the loop
+            metrics["memory_rms"] = math.sqrt(float(np.einsum("i,i->", flat, flat)) / flat.size) if flat.size else 0.0
             if evaluate is not None:
                 metrics.update(evaluate(memory_before, online.memory, logs.x, logs.sigma))
             if keep.keeps(i - first, iterations):
