@@ -21,3 +21,12 @@ def run(config: str, case: str, *, iterations: int | None = None, overrides: tup
     except DivergenceError as error:
         result, diverged = error.result, error.iteration
     return result.max_abs_e.max(axis=1), result.metrics["memory_rms"], diverged
+
+
+def stays_bounded(*args, **kwargs) -> bool:
+    """Whether ``simulate(*args, **kwargs)`` runs to its end without a divergence."""
+    try:
+        simulate(*args, **kwargs)
+    except DivergenceError:
+        return False
+    return True

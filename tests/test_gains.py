@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from caserun import run
+from caserun import run, stays_bounded
 from rlc import RLCGains, SimulationOptions, SineCubedTrajectory, TwoLinkArm, TwoLinkPartition, simulate, two_link_truth
 from rlc.cli import app
 from rlc.control.gains import delay_factor
-from rlc.errors import DivergenceError
 from rlc.experiments.build import build_case
 from rlc.experiments.schema import load
 from rlc.sim.keep import KEEP_NONE
@@ -35,12 +34,8 @@ def test_two_link_prediction_agrees_with_the_bisected_boundary(sample_period):
     predicted = RLCGains().gain_analysis(partition, reference, sample_period=sample_period).beta_ff_limit()
 
     def stable(beta_ff: float) -> bool:
-        try:
-            simulate(plant, partition, trajectory, controller=RLCGains(beta_ff=beta_ff), mode="reset", iterations=40,
-                     options=SimulationOptions(sample_period=sample_period), keep=KEEP_NONE)
-        except DivergenceError:
-            return False
-        return True
+        return stays_bounded(plant, partition, trajectory, controller=RLCGains(beta_ff=beta_ff), mode="reset",
+                             iterations=40, options=SimulationOptions(sample_period=sample_period), keep=KEEP_NONE)
 
     low, high = boundary(stable, predicted / 4.0, predicted * 4.0, 6)
     measured = np.sqrt(low * high)
@@ -62,11 +57,7 @@ def test_panda_prediction_agrees_with_the_bisected_boundary_on_both_engines(engi
     def stable(beta_ff: float) -> bool:
         kwargs = {**setup.simulate_kwargs(), "keep": KEEP_NONE, "truth": None,
                   "controller": RLCGains(beta_ff=beta_ff, beta_fb=5.0, boundary_layer=0.1)}
-        try:
-            simulate(setup.plant, setup.partition, setup.trajectory, iterations=4, **kwargs)
-        except DivergenceError:
-            return False
-        return True
+        return stays_bounded(setup.plant, setup.partition, setup.trajectory, iterations=4, **kwargs)
 
     low, high = boundary(stable, predicted / 3.0, predicted * 3.0, 4)
     measured = np.sqrt(low * high)

@@ -77,11 +77,12 @@ class Checkpointer:
         self._gone = False
 
     def _child_gone(self) -> None:
-        """Record once that the child died: no checkpoints from now on (the owner saves at the end)."""
+        """Record once that the child died: no checkpoints from now on (the owner saves at the end). Called from
+        the 1 kHz loop, so it never waits for the child: ``is_alive()`` reaps it if it has exited."""
         self._gone = True
-        self._process.join(1.0)
+        code = "unknown" if self._process.is_alive() else self._process.exitcode
         self.failures.append(
-            f"the checkpoint process ended (exit code {self._process.exitcode}): no more checkpoints in this run. "
+            f"the checkpoint process ended (exit code {code}): no more checkpoints in this run. "
             "A script that runs a session must keep its top level under `if __name__ == \"__main__\":` (the "
             "checkpoint process imports the script)")
 
