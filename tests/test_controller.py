@@ -15,12 +15,11 @@ PARTITION = TwoLinkPartition.paper()
 
 
 def law(gains, memory):
-    """The law's typed parameters and state around ``memory`` (N rows, no known limit, no delay)."""
+    """The law's compiled (step, finish) kernels for the 2×15 partition (its options are compiled in), and its
+    typed parameters and state around ``memory`` (N rows, no known limit, no delay)."""
     context = LawContext(1e-3, memory.shape[0], np.full(2, np.inf))
-    return gains.kernel_params(context, PARTITION), gains.init_state(memory, PARTITION, context)
-
-
-rlc_step, rlc_finish = RLCGains().kernels(PARTITION)  # the compiled kernels of the 2×15 partition
+    return (*gains.kernels(PARTITION), gains.kernel_params(context, PARTITION),
+            gains.init_state(memory, PARTITION, context))
 
 
 def _switch(sigma, name, delta):
@@ -41,7 +40,7 @@ def test_control_equals_eq_17(rng, switching):
         l_g, rho = 0.4, 1.7
         u = np.zeros(2)
         before = memory.copy()
-        params, state = law(gains, memory)
+        rlc_step, rlc_finish, params, state = law(gains, memory)
         rlc_step(3, 0.0, X, REF, sigma, a, l_g, rho, params, state, u)
         w = 0.5 * 7.0 * a @ a.T @ sigma + (0.5 * rho + 3.0) * sigma + l_g * _switch(sigma, switching, 0.2)
         np.testing.assert_allclose(u, a @ before[3] + w, rtol=1e-13)
@@ -52,7 +51,7 @@ def test_control_equals_eq_17(rng, switching):
 
 def test_shifted_law_learns_row_k_from_sigma_k_plus_1(rng):
     memory = np.zeros((3, 15))
-    params, state = law(RLCGains(beta_ff=2.0, learning_law="shifted"), memory)
+    rlc_step, rlc_finish, params, state = law(RLCGains(beta_ff=2.0, learning_law="shifted"), memory)
     a0, a1, a2 = (rng.normal(size=(2, 15)) for _ in range(3))
     s0, s1, s2, s_end = (rng.normal(size=2) for _ in range(4))
     u = np.zeros(2)
@@ -67,7 +66,7 @@ def test_shifted_law_learns_row_k_from_sigma_k_plus_1(rng):
 def test_no_learning_law_leaves_memory_alone(rng):
     memory = rng.normal(size=(2, 15))
     before = memory.copy()
-    params, state = law(RLCGains(learning_law="none"), memory)
+    rlc_step, rlc_finish, params, state = law(RLCGains(learning_law="none"), memory)
     rlc_step(0, 0.0, X, REF, rng.normal(size=2), rng.normal(size=(2, 15)), 0.1, 0.0, params, state, np.zeros(2))
     rlc_finish(2, 0.002, X, REF, rng.normal(size=2), params, state)
     np.testing.assert_array_equal(memory, before)

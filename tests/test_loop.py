@@ -24,6 +24,22 @@ def test_compiled_loop_equals_reference_loop(paper_plant, paper_partition, paper
     np.testing.assert_allclose(compiled.memory, reference.memory, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("options", [dict(switching="tanh"), dict(robust_part="linear"),
+                                     dict(learning_law="none", robust_part="linear")])
+def test_each_compile_time_option_of_the_law_gets_its_own_loop(paper_plant, paper_partition, paper_trajectory,
+                                                               options):
+    """The law's options are constants of the compiled loop: a loop built for one set must never run another.
+    The default law's loop is built first in this process; the variant's compiled run must still match the
+    reference loop and differ from the default law's."""
+    default = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="reset",
+                       iterations=1)
+    kwargs = dict(controller=RLCGains(**options), mode="reset", iterations=1)
+    compiled = simulate(paper_plant, paper_partition, paper_trajectory, engine="compiled", **kwargs)
+    reference = simulate(paper_plant, paper_partition, paper_trajectory, engine="reference", **kwargs)
+    np.testing.assert_allclose(compiled.trials[0].u, reference.trials[0].u, rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(compiled.trials[0].u - default.trials[0].u)) > 1e-6
+
+
 def _replay_with_solve_ivp(plant, trial, sample_period):
     """Integrate the plant with the trial's held inputs, one sample at a time, at tight tolerance."""
     x = trial.x[0].copy()

@@ -20,6 +20,8 @@ A law (:class:`ControllerSpec`) provides
   ``[x̄_d, x_d^{(m)}]`` at the sample ((m+1) n,), ``sigma`` σ of eq. (5)/(23) from ``y`` (n,), ``a`` the partition's
   ``A`` (n, p) and ``l_g``, ``rho_bb`` its bounds (only filled when the law needs them), ``u`` the command (n,).
   ``kernel_finish`` closes a period with the measurement at ``t = T_f``;
+* ``kernel_constants()`` — its compile-time options (which learning law, which robust part): constants of the
+  templates, so the compiled step never branches on them;
 * ``begin_period(state, continuing=...)`` and ``after_period(state, ...)`` — Python-side work at a period's
   boundaries (resetting per-trial fields, a zero-phase Q-filter);
 * ``evaluator(truth, ...)`` — its own per-iteration evaluation (for RLC eqs. 13 and 19, or 27), so the runner
@@ -126,8 +128,25 @@ class ControllerSpec(abc.ABC):
     finish_template: ClassVar[Callable[..., None]]
 
     def kernels(self, partition: Partition) -> tuple[Callable[..., None], Callable[..., None]]:
-        """The compiled (step, finish) kernels for the partition's shape (built once per family and shape)."""
-        return law_kernels(type(self), partition.n_channels, partition.n_learned)
+        """The compiled (step, finish) kernels for the partition's shape and this law's compile-time options
+        (built once per family, options and shape)."""
+        return law_kernels(type(self), partition.n_channels, partition.n_learned, **self.kernel_constants())
+
+    def kernel_constants(self) -> dict[str, int]:
+        """Compile-time options of the kernels: choices fixed for a whole run (which learning law, which robust
+        part) compiled in as constants of the templates, so the step has no run-time branch on them. None by
+        default.
+
+        A run-time branch costs more than its test: Numba counts references to the arrays a kernel reads, and
+        its pass that removes the counting where it is not needed gives up on a branchy step, which then pays
+        atomic increments and decrements of every array's count on every sample (12-15 % of the paper's loop
+        before these options were constants)."""
+        return {}
+
+    def kernel_family(self) -> str:
+        """The law's name and its compile-time options (letters, digits, underscores): names the compiled loops."""
+        constants = self.kernel_constants()
+        return "_".join([self.name, *(f"{key.lower()}{value}" for key, value in sorted(constants.items()))])
 
     def needs(self) -> Needs:
         """The partition outputs this law uses (all of them unless a law says otherwise)."""
@@ -180,9 +199,9 @@ class ControllerSpec(abc.ABC):
         return None
 
 
-
-
-def law_kernels(law: type, n_channels: int, n_learned: int) -> tuple[Callable[..., None], Callable[..., None]]:
-    """A law's (step, finish) kernels compiled with ``N_CHANNELS`` and ``N_LEARNED`` as constants (cached)."""
-    return (shaped(law.step_template, law.name, N_CHANNELS=n_channels, N_LEARNED=n_learned),
-            shaped(law.finish_template, law.name, N_CHANNELS=n_channels, N_LEARNED=n_learned))
+def law_kernels(law: type, n_channels: int, n_learned: int,
+                **options: int) -> tuple[Callable[..., None], Callable[..., None]]:
+    """A law's (step, finish) kernels compiled with ``N_CHANNELS``, ``N_LEARNED`` and the law's ``options``
+    (:meth:`ControllerSpec.kernel_constants`) as constants (cached)."""
+    return (shaped(law.step_template, law.name, N_CHANNELS=n_channels, N_LEARNED=n_learned, **options),
+            shaped(law.finish_template, law.name, N_CHANNELS=n_channels, N_LEARNED=n_learned, **options))

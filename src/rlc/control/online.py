@@ -74,17 +74,18 @@ def online_kernels(partition: Partition, spec: ControllerSpec) -> tuple[Callable
     needs = spec.needs()
     compiled_regressor = needs.regressor and is_compiled(partition.kernel_regressor)
     shape = f"{partition.order}x{partition.n_channels}x{partition.n_learned}"
-    key = (partition.name, spec.name, compiled_regressor, needs.bounds, shape)
+    law = spec.kernel_family()
+    key = (partition.name, law, compiled_regressor, needs.bounds, shape)
     if key not in _ONLINE:
         flags = f"{'A' if compiled_regressor else ''}{'B' if needs.bounds else ''}"
-        label = f"{partition.name}__{spec.name}__{flags}__{shape}"
+        label = f"{partition.name}__{law}__{flags}__{shape}"
         step, finish = spec.kernels(partition)
         bindings = {"regressor": partition.kernel_regressor if compiled_regressor else _no_regressor,
                     "bounds": partition.kernel_bounds, "control": step}
         shapes = {"N_CHANNELS": partition.n_channels, "ORDER": partition.order}
         constants = {"COMPILED_REGRESSOR": compiled_regressor, "NEEDS_BOUNDS": needs.bounds, **shapes}
         _ONLINE[key] = (specialise(_online_step, label, bindings, constants=constants),
-                        specialise(_online_finish, f"{spec.name}__{shape}", {"finish": finish}, constants=shapes))
+                        specialise(_online_finish, f"{law}__{shape}", {"finish": finish}, constants=shapes))
     return _ONLINE[key]
 
 

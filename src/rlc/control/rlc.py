@@ -54,10 +54,13 @@ GAIN_SCALINGS = ("none", "auto")
 """Learning gains: ``Γ = β_ff I`` (the paper) or a diagonal Γ from the regressor along the task."""
 NO_LEARNING = -1
 """The ``lead`` of a law that does not learn."""
+LITERAL, SHIFTED = LEARNING_LAWS.index("literal"), LEARNING_LAWS.index("shifted")
+"""The compile-time ``LEARNING`` codes of the literal and the shifted law."""
 
 
 class RLCParams(NamedTuple):
-    """Typed parameters of the RLC step.
+    """Typed parameters of the RLC step (the choices of learning law, robust part and switching function are
+    compile-time options: :meth:`RLCGains.kernel_constants`).
 
     Attributes
     ----------
@@ -65,14 +68,8 @@ class RLCParams(NamedTuple):
         Feedback gain β_fb.
     boundary_layer : float
         δ of the switching function, in the unit of σ.
-    switching : int
-        Index into :data:`rlc.control.robust.SWITCHING_FUNCTIONS`.
     lead : int
         Samples from a command to the σ it is learned from: 0 literal, 1 + known delay shifted, −1 no learning.
-    full_robust : bool
-        eq. (17) in full (True) or ``β_fb σ`` alone.
-    feedforward : bool
-        Whether ``A v`` is applied (False only for PD feedback).
     gains : ndarray, shape (p,)
         The diagonal of Γ (``β_ff`` in every entry for the paper's law).
     known_limit : ndarray, shape (n,)
@@ -81,10 +78,7 @@ class RLCParams(NamedTuple):
 
     beta_fb: float
     boundary_layer: float
-    switching: int
     lead: int
-    full_robust: bool
-    feedforward: bool
     gains: np.ndarray
     known_limit: np.ndarray
 
@@ -226,9 +220,14 @@ class RLCGains(ControllerSpec):
             return np.ascontiguousarray(context.analysis.auto_gains, dtype=float)
         return np.full(n_learned, self.beta_ff)
 
+    def kernel_constants(self) -> dict[str, int]:
+        """``LEARNING`` (index into :data:`LEARNING_LAWS`), ``FULL_ROBUST`` (eq. 17 in full), ``FEEDFORWARD`` (``A v``
+        applied: all but PD feedback) and ``SWITCHING`` (index into :data:`SWITCHING_FUNCTIONS`)."""
+        return {"LEARNING": LEARNING_LAWS.index(self.learning_law), "FULL_ROBUST": int(self.robust_part == "eq17"),
+                "FEEDFORWARD": int(not self.is_pd), "SWITCHING": SWITCHING_FUNCTIONS.index(self.switching)}
+
     def kernel_params(self, context: LawContext, partition: Partition) -> RLCParams:
-        return RLCParams(self.beta_fb, self.boundary_layer, SWITCHING_FUNCTIONS.index(self.switching),
-                         self.lead(context), self.robust_part == "eq17", not self.is_pd,
+        return RLCParams(self.beta_fb, self.boundary_layer, self.lead(context),
                          self.parameter_gains(partition, context),
                          np.ascontiguousarray(context.known_limit, dtype=float))
 
@@ -296,20 +295,20 @@ class RLCGains(ControllerSpec):
 def _rlc_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # pragma: no cover - compiled
     """One sample of the RLC law: write ``u`` and update the learning memory in place.
 
-    A template: ``N_CHANNELS`` (n) and ``N_LEARNED`` (p) are compile-time constants (see
-    :meth:`rlc.control.base.ControllerSpec.kernels`); ``state.memory`` is ``v`` of shape (N, p), row ``k`` is read.
-    One pass over the columns of ``A`` computes ``A v`` and ``½ A Γ Aᵀ σ``; the shifted law then learns the row
-    stored ``lead`` samples ago (the oldest slot of its ring) from this σ and stores this sample's ``A`` there.
+    A template: ``N_CHANNELS`` (n), ``N_LEARNED`` (p) and the law's options ``LEARNING``, ``FULL_ROBUST``,
+    ``FEEDFORWARD``, ``SWITCHING`` are compile-time constants (see :meth:`RLCGains.kernel_constants`);
+    ``state.memory`` is ``v`` of shape (N, p), row ``k`` is read. One pass over the columns of ``A`` computes
+    ``A v`` and ``½ A Γ Aᵀ σ``; the shifted law then learns the row stored ``lead`` samples ago (the oldest slot
+    of its ring) from this σ and stores this sample's ``A`` there. Written without early returns: Numba's
+    reference-count pruning keeps up with straight branches, not with returns from the middle of a kernel.
     """
     memory = state.memory
     gains = params.gains
-    feedforward = params.feedforward
-    full = params.full_robust
     for i in range(N_CHANNELS):  # noqa: F821 - a constant of the specialisation
         u[i] = 0.0
     for j in range(N_LEARNED):  # noqa: F821
-        weight = memory[k, j] if feedforward else 0.0
-        if full:
+        weight = memory[k, j] if FEEDFORWARD else 0.0  # noqa: F821
+        if FULL_ROBUST:  # noqa: F821
             at_sigma = 0.0
             for i in range(N_CHANNELS):  # noqa: F821
                 at_sigma += a[i, j] * sigma[i]
@@ -318,25 +317,24 @@ def _rlc_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # p
             u[i] += a[i, j] * weight
     saturated = False
     for i in range(N_CHANNELS):  # noqa: F821
-        if full:
+        if FULL_ROBUST:  # noqa: F821
             u[i] += (0.5 * rho_bb + params.beta_fb) * sigma[i] + l_g * switching(sigma[i], params.boundary_layer,
-                                                                                   params.switching)
+                                                                                   SWITCHING)  # noqa: F821
         else:
             u[i] += params.beta_fb * sigma[i]
         if abs(u[i]) > params.known_limit[i]:
             saturated = True
-    lead = params.lead
-    if lead == 0:
+    if LEARNING == LITERAL:  # noqa: F821
         if not saturated:
             for j in range(N_LEARNED):  # noqa: F821
                 at_sigma = 0.0
                 for i in range(N_CHANNELS):  # noqa: F821
                     at_sigma += a[i, j] * sigma[i]
                 memory[k, j] += gains[j] * at_sigma
-    elif lead > 0:
+    elif LEARNING == SHIFTED:  # noqa: F821
         now = state.clock[0]
         slot = state.position[0]
-        _learn_slot(slot, now - lead, sigma, gains, memory, state, N_CHANNELS, N_LEARNED)  # noqa: F821
+        _learn_slot(slot, now - params.lead, sigma, gains, memory, state, N_CHANNELS, N_LEARNED)  # noqa: F821
         regressors = state.regressors
         for i in range(N_CHANNELS):  # noqa: F821
             for j in range(N_LEARNED):  # noqa: F821
@@ -351,24 +349,22 @@ def _rlc_step(k, t, y, reference, sigma, a, l_g, rho_bb, params, state, u):  # p
 @nb.njit(cache=True, inline="always")
 def _learn_slot(slot, due, sigma, gains, memory, state, n, p):  # pragma: no cover - compiled
     """``memory[row] += Γ Aᵀ σ`` with the ``A`` (n, p) and row stored in ``slot`` if it was stored at step ``due``
-    (and did not saturate); the slot is consumed. Inlined: ``n`` and ``p`` are the caller's constants."""
-    if due < 0 or state.stamps[slot] != due:
-        return
-    state.stamps[slot] = -1
-    if state.saturated[slot]:
-        return
-    regressors = state.regressors
-    row = state.rows[slot]
-    for j in range(p):
-        at_sigma = 0.0
-        for i in range(n):
-            at_sigma += regressors[slot, i, j] * sigma[i]
-        memory[row, j] += gains[j] * at_sigma
+    (and did not saturate); the slot is consumed. Inlined: ``n`` and ``p`` are the caller's constants. No early
+    return (see :func:`_rlc_step`)."""
+    if due >= 0 and state.stamps[slot] == due:
+        state.stamps[slot] = -1
+        if not state.saturated[slot]:
+            row = state.rows[slot]
+            for j in range(p):
+                at_sigma = 0.0
+                for i in range(n):
+                    at_sigma += state.regressors[slot, i, j] * sigma[i]
+                memory[row, j] += gains[j] * at_sigma
 
 
 def _rlc_finish(n_samples, t, y, reference, sigma, params, state):  # pragma: no cover - compiled
     """Close a period: the shifted law learns the row whose σ is due at ``t = T_f``."""
-    if params.lead > 0:
+    if LEARNING == SHIFTED:  # noqa: F821
         _learn_slot(state.position[0], state.clock[0] - params.lead, sigma, params.gains, state.memory, state,
                     N_CHANNELS, N_LEARNED)  # noqa: F821
 

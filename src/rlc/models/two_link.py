@@ -184,7 +184,7 @@ class TwoLinkParameters:
         return self.mass_matrix(q) @ qddot + self.bias_torque(q, qdot)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def stribeck(ratio, exponent):  # pragma: no cover - compiled
     """``exp(−|ratio|^exponent)`` (1 at ratio = 0), computed as ``exp(−exp(exponent · ln|ratio|))``."""
     magnitude = abs(ratio)

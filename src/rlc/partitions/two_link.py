@@ -58,7 +58,7 @@ class TwoLinkPartitionParams(NamedTuple):
     signed: bool
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def two_link_regressor(t, x, params, a):  # pragma: no cover - compiled
     """Compiled ``A(x̄)`` of eqs. (30)–(31); writes the non-zero entries of ``a`` of shape (2, 15) or (2, 17) (the
     block-diagonal zeros are the caller's: it passes a zeroed buffer and nothing else writes it)."""
@@ -84,7 +84,7 @@ def two_link_regressor(t, x, params, a):  # pragma: no cover - compiled
         a[1, row2 + 6] = y[14]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, inline="always")
 def two_link_bounds(t, x, reference, params):  # pragma: no cover - compiled
     """Compiled ``(l_g, ρ_BB)``: constant ``l_g`` and ``ρ_BB = λ1 |q̇1| + λ2 |q̇2|``."""
     return params.l_g, params.lambda1 * abs(x[2]) + params.lambda2 * abs(x[3])

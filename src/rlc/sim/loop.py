@@ -159,11 +159,11 @@ def period_loop(plant, partition, sensor, controller, actuator) -> Callable[...,
     """
     needs = controller.needs()
     shape = f"{plant.order}x{partition.n_channels}x{partition.n_learned}"
-    key = (plant.name, partition.name, sensor.name, controller.name, actuator.name, needs.regressor, needs.bounds,
-           shape)
+    law = controller.kernel_family()
+    key = (plant.name, partition.name, sensor.name, law, actuator.name, needs.regressor, needs.bounds, shape)
     if key not in _SPECIALISED:
         flags = ("A" if needs.regressor else "") + ("B" if needs.bounds else "") or "none"
-        label = "__".join([plant.name, partition.name, sensor.name, controller.name, actuator.name, flags, shape])
+        label = "__".join([plant.name, partition.name, sensor.name, law, actuator.name, flags, shape])
         step, finish = controller.kernels(partition)
         _SPECIALISED[key] = specialise(_period_loop, label, {
             "dynamics": plant.kernel_dynamics,
