@@ -17,6 +17,7 @@ constant τ (``u[k] = u[k−1] + (1 − e^{−T_s/τ})(u_sat[k] − u[k−1])``,
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
@@ -167,6 +168,14 @@ class Actuator:
         return int(self.delay_samples) if self.delay_known else 0
 
     def kernel_params(self, *, n_channels: int, sample_period: float) -> ActuatorParams:
+        """Typed parameters of the kernel (built once per actuator and sampling when the actuator is hashable;
+        the kernel only reads them)."""
+        try:
+            return _cached_params(self, n_channels, sample_period)
+        except TypeError:  # a list among the fields
+            return self._kernel_params(n_channels, sample_period)
+
+    def _kernel_params(self, n_channels: int, sample_period: float) -> ActuatorParams:
         rate = per_channel("rate_limit", self.rate_limit, n_channels) * sample_period
         lag = 1.0 if self.lag_s == 0.0 else 1.0 - math.exp(-sample_period / self.lag_s)
         return ActuatorParams(self.limits(n_channels), rate, int(self.delay_samples), lag)
@@ -182,3 +191,8 @@ class Actuator:
             state.head[0] = 0
             state.limited[:] = 0.0
             state.output[:] = 0.0
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_params(actuator: Actuator, n_channels: int, sample_period: float) -> ActuatorParams:
+    return actuator._kernel_params(n_channels, sample_period)

@@ -24,7 +24,8 @@ import numba as nb
 import numpy as np
 
 from rlc.control import memory_file
-from rlc.control.base import ControllerSpec, LawContext, sigma_into, sigma_of
+from rlc.control.base import ControllerSpec, sigma_into, sigma_of
+from rlc.control.prepared import prepare_law
 from rlc.control.safety import Fault, Guard, SafetyLimits
 from rlc.errors import InvalidParameterError, ShapeError
 from rlc.kernels import FixedSignature, is_compiled, specialise
@@ -176,15 +177,6 @@ class OnlineController:
         self.iteration = int(iteration)
         n = partition.n_channels
         self._memory_shape = spec.memory_shape(self.n_samples, partition)
-        initial = spec.initial_memory(self.n_samples, partition) if memory is None \
-            else self._checked_memory("memory", memory)
-        if memory_buffer is not None:
-            if memory_buffer.shape != self._memory_shape or memory_buffer.dtype != np.float64 \
-                    or not memory_buffer.flags.c_contiguous or not memory_buffer.flags.writeable:
-                raise ShapeError(f"memory_buffer must be a writeable C-contiguous float64 array of shape "
-                                 f"{self._memory_shape}, got {memory_buffer.dtype} {memory_buffer.shape}")
-            memory_buffer[...] = initial
-            initial = memory_buffer
         self.torque_limit = np.full(n, np.inf) if torque_limit is None else np.array(torque_limit, dtype=float)
         if self.torque_limit.shape != (n,) or not np.all(self.torque_limit > 0.0):  # (NaN > 0 is False)
             raise ShapeError(f"torque_limit must be {n} positive values (inf for none), got {torque_limit!r}")
@@ -197,13 +189,10 @@ class OnlineController:
         elif reference is not None:
             self.reference = finite_array("reference", reference,
                                           shape=(self.n_samples + 1, (partition.order + 1) * n))
-        analysis = None
-        if spec.needs_analysis and self.reference is not None:
-            analysis = spec.gain_analysis(partition, self.reference, sample_period=self.sample_period,
-                                          delay=float(known_delay))
-        self.context = LawContext(self.sample_period, self.n_samples, known_limit, int(known_delay), analysis)
-        self.params = spec.kernel_params(self.context, partition)
-        self.state = spec.init_state(initial, partition, self.context)
+        prepared = prepare_law(spec, partition, n_samples=self.n_samples, sample_period=self.sample_period,
+                               known_limit=known_limit, known_delay=known_delay, memory=memory,
+                               reference=self.reference, memory_buffer=memory_buffer)
+        self.context, self.params, self.state = prepared.context, prepared.params, prepared.state
         self.needs = spec.needs()
         step, finish = online_kernels(partition, spec)
         self._step = FixedSignature(step)
@@ -525,12 +514,6 @@ class OnlineController:
         return time.perf_counter() - started
 
     # ------------------------------------------------------------------ the memory on disk
-
-    def _checked_memory(self, name: str, memory: np.ndarray) -> np.ndarray:
-        memory = np.asarray(memory, dtype=float)
-        if memory.shape != self._memory_shape:
-            raise ShapeError(f"{name} must have shape {self._memory_shape}, got {memory.shape}")
-        return finite_array(name, memory).copy()
 
     def identity(self) -> dict[str, object]:
         """What this controller's memory belongs to (:func:`rlc.control.memory_file.identity`)."""

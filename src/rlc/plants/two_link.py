@@ -120,12 +120,16 @@ class TwoLinkArm(Plant):
             raise InvalidParameterError(f"disturbance amplitude needs 2 entries, got {len(self.disturbance.amplitude)}")
         self._model: TwoLinkModel = self.parameters.model()
         self._amplitude = np.array(self.disturbance.amplitude, dtype=float)
+        self._disturbed = bool(np.any(self._amplitude != 0.0))
+        self._undisturbed = TwoLinkPlantParams(self._model, self._amplitude, np.zeros(2), 0.0, False)
+        """The parameters of every iteration when no torque acts (the kernels only read them)."""
 
     def kernel_params(self, iteration: int = 0) -> TwoLinkPlantParams:
+        if not self._disturbed:
+            return self._undisturbed
         tau = self.disturbance
-        disturbed = bool(np.any(self._amplitude != 0.0))
-        phases = tau.phases(iteration, 2) if disturbed else np.zeros(2)
-        return TwoLinkPlantParams(self._model, self._amplitude, phases, 2.0 * np.pi * tau.frequency, disturbed)
+        return TwoLinkPlantParams(self._model, self._amplitude, tau.phases(iteration, 2), 2.0 * np.pi * tau.frequency,
+                                  True)
 
     # --- the truth's model terms, for tests, diagnostics and baselines --------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

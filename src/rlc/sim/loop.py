@@ -21,6 +21,7 @@ it happened.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -140,6 +141,19 @@ def _period_loop(x0, t0, timing, n_learned, reference, coefficients, plant_param
 _SPECIALISED: dict[tuple, Callable[..., tuple[int, int]]] = {}
 
 
+def _family_of(controller) -> tuple[str, object]:
+    """The law's kernel family and needs (once per law for hashable laws: frozen dataclasses of plain values)."""
+    try:
+        return _cached_family(controller)
+    except TypeError:  # a law with an unhashable field
+        return controller.kernel_family(), controller.needs()
+
+
+@functools.lru_cache(maxsize=256)
+def _cached_family(controller) -> tuple[str, object]:
+    return controller.kernel_family(), controller.needs()
+
+
 def period_loop(plant, partition, sensor, controller, actuator) -> Callable[..., tuple[int, int]]:
     """The compiled period loop for one (plant, partition, sensor, law, actuator) family (built once, cached).
 
@@ -157,9 +171,8 @@ def period_loop(plant, partition, sensor, controller, actuator) -> Callable[...,
         ``loop(x0, t0, timing, n_learned, reference, coefficients, plant_params, partition_params, sensor, law,
         actuator, limits, logs) -> (status, sample)`` with ``sensor``, ``law``, ``actuator`` each a :class:`Part`.
     """
-    needs = controller.needs()
+    law, needs = _family_of(controller)
     shape = f"{plant.order}x{partition.n_channels}x{partition.n_learned}"
-    law = controller.kernel_family()
     key = (plant.name, partition.name, sensor.name, law, actuator.name, needs.regressor, needs.bounds, shape)
     if key not in _SPECIALISED:
         flags = ("A" if needs.regressor else "") + ("B" if needs.bounds else "") or "none"

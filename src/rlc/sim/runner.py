@@ -10,7 +10,6 @@ their sampled signals (:mod:`rlc.sim.keep`). The runner knows no law: a law eval
 from __future__ import annotations
 
 import functools
-import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ import numpy as np
 from rlc.actuation import Actuator
 from rlc.control.base import ControllerSpec
 from rlc.control.online import OnlineController
+from rlc.control.prepared import prepare_law
 from rlc.errors import DivergenceError, InvalidParameterError, RLCError, SamplingError, ShapeError, SlowPathWarning
 from rlc.partitions.base import Partition
 from rlc.plants.base import Plant
@@ -235,26 +235,38 @@ def simulate(
     errors = mode.errors(nx)
     previous_end = None if start.state is None else finite_array("initial state", start.state, shape=(nx,))
     reference = _period_reference(trajectory, n_samples, ts, plant.order)
-    online = OnlineController(controller, partition, n_samples=n_samples, sample_period=ts, memory=start.memory,
-                              torque_limit=actuator.limits(n), limit_known=actuator.limit_known,
-                              known_delay=actuator.known_delay() + sensor.known_delay(), reference=reference,
-                              periodic=mode.name == "repetitive")
+    known_delay = actuator.known_delay() + sensor.known_delay()
+    periodic = mode.name == "repetitive"
+    if engine == "compiled":  # the law alone: the loop runs its kernels
+        online = None
+        law = prepare_law(controller, partition, n_samples=n_samples, sample_period=ts, memory=start.memory,
+                          known_limit=actuator.known_limit(n), known_delay=known_delay, reference=reference)
+        loop = period_loop(plant, partition, sensor, controller, actuator)
+    else:  # the reference loop steps the law through the online controller, as a robot driver does
+        law = online = OnlineController(controller, partition, n_samples=n_samples, sample_period=ts,
+                                        memory=start.memory, torque_limit=actuator.limits(n),
+                                        limit_known=actuator.limit_known, known_delay=known_delay,
+                                        reference=reference, periodic=periodic)
+        loop = None
     sample_times = np.arange(n_samples + 1) * ts
-    evaluate = controller.evaluator(truth, sample_times=sample_times, context=online.context) if truth else None
+    evaluate = controller.evaluator(truth, sample_times=sample_times, context=law.context) if truth else None
     timing = Timing(ts, options.substeps, n_samples)
     limits = Limits(options.state_limit, options.input_limit)
-    loop = period_loop(plant, partition, sensor, controller, actuator) if engine == "compiled" else None
     partition_params = partition.kernel_params()
     coefficients = partition.surface.full_coefficients()
     sensor_part = Part(sensor.kernel_params(state_dim=nx, n_channels=n, sample_period=ts),
                        sensor.init_state(state_dim=nx, n_channels=n, n_samples=n_samples))
     actuator_part = Part(actuator.kernel_params(n_channels=n, sample_period=ts), actuator.init_state(n_channels=n))
-    law_part = Part(online.params, online.state)
-    logs = Logs(np.zeros((n_samples + 1, nx)), np.zeros((n_samples, n)), np.zeros((n_samples + 1, n)))
+    law_part = Part(law.params, law.state)
+
+    def new_logs() -> Logs:
+        return Logs(np.zeros((n_samples + 1, nx)), np.zeros((n_samples, n)), np.zeros((n_samples + 1, n)))
+
+    logs = new_logs()
 
     result = RunResult(mode=mode.name, sample_period=ts, reference=reference)
     rows: list[dict[str, float | np.ndarray]] = []
-    completed_memory = online.memory.copy()
+    completed_memory = law.memory.copy()
     state = previous_end
     first_start = mode.start(first, desired=reference[0, :nx], previous_end=state, errors=errors)
 
@@ -270,7 +282,10 @@ def simulate(
             t0 = mode.clock(i, period)
             x0 = np.ascontiguousarray(mode.start(i, desired=reference[0, :nx], previous_end=state, errors=errors))
             continuing = mode.continuing and state is not None
-            online.begin_period(continuing=continuing)
+            if online is not None:
+                online.begin_period(continuing=continuing)
+            else:
+                controller.begin_period(law.state, continuing=continuing)
             sensor.begin_period(sensor_part.state, x0=x0, iteration=i, continuing=continuing)
             actuator.begin_period(actuator_part.state, continuing=continuing)
             memory_before = completed_memory
@@ -278,7 +293,7 @@ def simulate(
                 status, sample = loop(x0, t0, timing, p, reference, coefficients, plant.kernel_params(i),
                                       partition_params, sensor_part, law_part, actuator_part, limits, logs)
                 if status == STATUS_OK:
-                    controller.after_period(online.state, context=online.context, periodic=online.periodic)
+                    controller.after_period(law.state, context=law.context, periodic=periodic)
             else:
                 status, sample = reference_period(plant, online, sensor_part=(sensor, sensor_part),
                                                   actuator_part=(actuator, actuator_part), x0=x0, t0=t0,
@@ -293,18 +308,15 @@ def simulate(
                     f"{i - first} completed iteration(s) kept",
                     mode=mode.name, iteration=i, time=time, result=finished(),
                 )
-            metrics = _iteration_metrics(i, reference, logs, n, ts)
-            flat = online.memory.reshape(-1)
-            # einsum, not a dot product: no BLAS call, so no BLAS thread pool woken to spin beside the loop
-            metrics["memory_rms"] = math.sqrt(float(np.einsum("i,i->", flat, flat)) / flat.size) if flat.size else 0.0
+            metrics = _iteration_metrics(i, reference, logs, law.memory, ts)
             if evaluate is not None:
-                metrics.update(evaluate(memory_before, online.memory, logs.x, logs.sigma))
-            if keep.keeps(i - first, iterations):
-                result.trials.append(Trial(t0 + sample_times, logs.x.copy(), logs.sigma.copy(), logs.u.copy(),
-                                           memory_before, reference))
-                result.kept.append(i)
-            completed_memory = online.memory.copy()
+                metrics.update(evaluate(memory_before, law.memory, logs.x, logs.sigma))
+            completed_memory = law.memory.copy()
             state = logs.x[n_samples].copy()
+            if keep.keeps(i - first, iterations):  # the trial takes the logs; the next period writes new ones
+                result.trials.append(Trial(t0 + sample_times, logs.x, logs.sigma, logs.u, memory_before, reference))
+                result.kept.append(i)
+                logs = new_logs() if i + 1 < first + iterations else None
             rows.append(metrics)
             if on_iteration is not None:
                 on_iteration(i, metrics)
@@ -323,17 +335,22 @@ def _columns(rows: list[dict[str, float | np.ndarray]]) -> dict[str, np.ndarray]
     return {key: np.array([row[key] for row in rows]) for key in rows[0]}
 
 
-def _iteration_metrics(i: int, reference: np.ndarray, logs: Logs, n: int, ts: float) -> dict[str, float | np.ndarray]:
-    """max |e_j|, RMS σ, max |u| and the chattering index of one iteration (see :mod:`rlc.sim.results`)."""
-    max_abs_e = np.zeros(n)
-    rms_sigma, max_abs_u, variation = period_metrics(reference, logs.x, logs.sigma, logs.u, max_abs_e)
+def _iteration_metrics(i: int, reference: np.ndarray, logs: Logs, memory: np.ndarray,
+                       ts: float) -> dict[str, float | np.ndarray]:
+    """max |e_j|, RMS σ, max |u|, the chattering index (see :mod:`rlc.sim.results`) and the RMS of the memory
+    after iteration ``i``."""
+    max_abs_e = np.zeros(logs.u.shape[1])
+    rms_sigma, max_abs_u, variation, memory_rms = period_metrics(reference, logs.x, logs.sigma, logs.u,
+                                                                 memory.reshape(-1), max_abs_e)
     return {"iteration": i, "max_abs_e": max_abs_e, "rms_sigma": rms_sigma, "max_abs_u": max_abs_u,
-            "chattering": variation / (logs.u.shape[0] * ts)}
+            "chattering": variation / (logs.u.shape[0] * ts), "memory_rms": memory_rms}
 
 
 @nb.njit(cache=True)
-def period_metrics(reference, x, sigma, u, max_abs_e):  # pragma: no cover - compiled
-    """One pass over a period's logs: ``max_abs_e`` (n,) in place; returns (RMS σ, max |u|, Σ |Δu|)."""
+def period_metrics(reference, x, sigma, u, memory, max_abs_e):  # pragma: no cover - compiled
+    """One pass over a period's logs and the memory (flat): ``max_abs_e`` (n,) in place; returns (RMS σ, max |u|,
+    Σ |Δu|, RMS of the memory; 0 for a law without one). Compiled: no BLAS call, so no BLAS thread pool is woken
+    to spin beside the loop."""
     n = max_abs_e.shape[0]
     for k in range(x.shape[0]):
         for j in range(n):
@@ -351,4 +368,12 @@ def period_metrics(reference, x, sigma, u, max_abs_e):  # pragma: no cover - com
             peak = max(peak, abs(u[k, j]))
             if k > 0:
                 variation += abs(u[k, j] - u[k - 1, j])
-    return np.sqrt(square / sigma.shape[0]), peak, variation
+    partial = np.zeros(4)  # four running sums: one long chain of dependent additions would be 4x slower
+    size = memory.shape[0]
+    for index in range(0, size - size % 4, 4):
+        for lane in range(4):
+            partial[lane] += memory[index + lane] * memory[index + lane]
+    for index in range(size - size % 4, size):
+        partial[0] += memory[index] * memory[index]
+    memory_rms = np.sqrt(partial.sum() / size) if size else 0.0
+    return np.sqrt(square / sigma.shape[0]), peak, variation, memory_rms
