@@ -49,3 +49,39 @@ def test_every_partition_names_every_learned_entry():
         assert len(names) == partition.n_learned == len(set(names)), type(partition).__name__
     stage_names = stage.partition(SlidingSurface((3.0,))).parameter_names()
     assert stage_names[:2] == ("γ1: φ11·κ1", "γ1: φ11")  # eq. (25)'s layout: κ terms, then φ, then −φθ
+
+
+
+def _plain(mathtext: str) -> str:
+    """Matplotlib's ``$\\mathdefault{2\\times10^{-3}}$`` as ``2×10⁻³``."""
+    body = mathtext.removeprefix("$\\mathdefault{").removesuffix("}$").replace("\\times", "×")
+    base, _, exponent = body.partition("^{")
+    return base + exponent.rstrip("}").translate(str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹"))
+
+
+@pytest.mark.parametrize(("low", "high"), [(2e-4, 3e-3), (1e-7, 1e-1), (0.5, 40.0)])
+def test_log_tick_labels_are_matplotlibs_in_plain_text(low, high):
+    """The figures' log labels (plain text, no mathtext parse) label the same ticks as Matplotlib's own formatter,
+    with the same numbers."""
+    import matplotlib
+    import matplotlib.ticker as ticker
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rlc.experiments.plots import PowerOfTenFormatter
+
+    figure, axis = plt.subplots()
+    axis.set_yscale("log")
+    axis.set_ylim(low, high)
+    axis.yaxis.set_minor_locator(ticker.LogLocator(subs=(2.0, 5.0)))
+    labels = []
+    for formatter in (ticker.LogFormatterSciNotation, PowerOfTenFormatter):
+        axis.yaxis.set_major_formatter(formatter())
+        axis.yaxis.set_minor_formatter(formatter(labelOnlyBase=False, minor_thresholds=(1.2, 1.2)))
+        figure.canvas.draw()
+        labels.append([tick.get_text() for minor in (False, True) for tick in axis.get_yticklabels(minor=minor)])
+    plt.close(figure)
+    theirs, mine = labels
+    assert any(theirs)
+    assert mine == [_plain(label) if label.startswith("$") else label for label in theirs]

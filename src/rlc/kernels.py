@@ -15,7 +15,7 @@ import sys
 import types
 from collections.abc import Callable, Iterable
 
-import numba as nb
+from rlc.jit import nb
 
 _DIGESTS: dict[int, str] = {}
 """Digest of the sources behind each specialised kernel, by ``id`` of the kernel."""

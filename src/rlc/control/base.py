@@ -35,9 +35,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
-import numba as nb
 import numpy as np
 
+from rlc.jit import nb
 from rlc.kernels import shaped
 from rlc.partitions.base import Partition
 from rlc.truth import Truth

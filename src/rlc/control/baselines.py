@@ -19,12 +19,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar, NamedTuple
 
-import numba as nb
 import numpy as np
 
 from rlc.control.base import ControllerSpec, LawContext, Needs, saturates
 from rlc.control.qfilter import zero_phase_lowpass
 from rlc.errors import InvalidParameterError
+from rlc.jit import nb
 from rlc.models.two_link import FRICTION_MODELS, TwoLinkParameters, regressor_entries
 from rlc.partitions.base import Partition
 from rlc.validation import nonnegative_scalar, positive_scalar

@@ -20,7 +20,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import numba as nb
 import numpy as np
 
 from rlc.control import memory_file
@@ -28,6 +27,7 @@ from rlc.control.base import ControllerSpec, sigma_into, sigma_of
 from rlc.control.prepared import prepare_law
 from rlc.control.safety import Fault, Guard, SafetyLimits
 from rlc.errors import InvalidParameterError, ShapeError
+from rlc.jit import nb
 from rlc.kernels import FixedSignature, is_compiled, specialise
 from rlc.partitions.base import Partition
 from rlc.trajectory import Trajectory, fingerprint, reference_samples

@@ -35,13 +35,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
-import numba as nb
 import numpy as np
 
 from rlc.control.base import ControllerSpec, Evaluator, LawContext, Needs
 from rlc.control.qfilter import zero_phase_lowpass
 from rlc.control.robust import SWITCHING_FUNCTIONS, switching
 from rlc.errors import InvalidParameterError
+from rlc.jit import nb
 from rlc.partitions.base import Partition
 from rlc.truth import Truth
 from rlc.validation import nonnegative_scalar, positive_scalar

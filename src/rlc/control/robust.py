@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
+from rlc.jit import nb
 
 SWITCHING_FUNCTIONS = ("sgn", "sat", "tanh")
 """Names of the switching functions, in the order of their kernel codes."""

@@ -14,11 +14,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from rlc.actuation import per_channel
 from rlc.errors import InvalidParameterError, ShapeError
+from rlc.jit import nb
 from rlc.kernels import FixedSignature
 
 

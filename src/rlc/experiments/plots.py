@@ -8,6 +8,7 @@ all cases.
 
 from __future__ import annotations
 
+import math
 import textwrap
 from pathlib import Path
 
@@ -33,12 +34,32 @@ def _save(figure: plt.Figure, path: Path, *, laid_out: bool = False) -> Path:
     return path
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+class PowerOfTenFormatter(matplotlib.ticker.LogFormatterSciNotation):
+    """Log-axis labels ``10⁻³``, ``2×10⁻³`` in plain text with superscript digits: the labels Matplotlib puts
+    (the same ticks labelled), without a mathtext parse per label (a third of the time of drawing a small log
+    plot)."""
+
+    def __call__(self, x, pos=None):
+        label = super().__call__(x, pos)  # "" where no label goes, mathtext where one does
+        if not label.startswith("$"):
+            return label
+        fx = math.log(abs(x)) / math.log(self._base)
+        exponent = math.floor(fx + 1e-9)
+        coefficient = round(self._base ** (fx - exponent), 6)
+        power = f"{self._base:g}{str(exponent).translate(_SUPERSCRIPT)}"
+        sign = "−" if x < 0 else ""
+        return f"{sign}{power}" if coefficient == 1 else f"{sign}{coefficient:g}×{power}"
+
+
 def _log_minor_ticks(axis) -> None:
-    """Minor ticks at 2 and 5 of each decade (far cheaper to draw than all eight), labelled when the axis spans
-    little more than a decade (else it would show one number)."""
+    """Plain-text labels (:class:`PowerOfTenFormatter`); minor ticks at 2 and 5 of each decade (far cheaper to
+    draw than all eight), labelled when the axis spans little more than a decade (else it would show one number)."""
+    axis.yaxis.set_major_formatter(PowerOfTenFormatter())
     axis.yaxis.set_minor_locator(matplotlib.ticker.LogLocator(subs=(2.0, 5.0)))
-    axis.yaxis.set_minor_formatter(matplotlib.ticker.LogFormatterSciNotation(labelOnlyBase=False,
-                                                                             minor_thresholds=(1.2, 1.2)))
+    axis.yaxis.set_minor_formatter(PowerOfTenFormatter(labelOnlyBase=False, minor_thresholds=(1.2, 1.2)))
 
 
 def _iteration_axis(mode: str) -> str:

@@ -23,10 +23,10 @@ import math
 from dataclasses import dataclass, fields, replace
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
 from rlc.errors import InvalidParameterError
+from rlc.jit import nb
 from rlc.validation import nonnegative_scalar, positive_scalar
 
 FRICTION_MODELS = ("paper", "stribeck")

@@ -21,10 +21,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
 from rlc.errors import InvalidParameterError, ShapeError
+from rlc.jit import nb
 from rlc.kernels import is_compiled, source_fingerprint, specialise
 from rlc.partitions.base import Partition
 from rlc.surface import SlidingSurface

@@ -20,12 +20,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
 from rlc.errors import InvalidParameterError
+from rlc.jit import nb
 from rlc.partitions.base import Partition
 from rlc.surface import SlidingSurface
 from rlc.validation import finite_array, positive_scalar

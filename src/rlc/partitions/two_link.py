@@ -26,10 +26,10 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
 from rlc.errors import InvalidParameterError
+from rlc.jit import nb
 from rlc.models.two_link import FRICTION_MODELS, TwoLinkParameters, regressor_entries
 from rlc.partitions.base import Partition
 from rlc.surface import SlidingSurface

@@ -12,10 +12,10 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
 from rlc.errors import InvalidParameterError
+from rlc.jit import nb
 from rlc.models.two_link import FRICTION_MODELS, TwoLinkModel, TwoLinkParameters, forward_dynamics
 from rlc.plants.base import Plant
 from rlc.signals import Signals

@@ -14,7 +14,6 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from rlc.actuation import Actuator
@@ -22,6 +21,7 @@ from rlc.control.base import ControllerSpec
 from rlc.control.online import OnlineController
 from rlc.control.prepared import prepare_law
 from rlc.errors import DivergenceError, InvalidParameterError, RLCError, SamplingError, ShapeError, SlowPathWarning
+from rlc.jit import nb
 from rlc.partitions.base import Partition
 from rlc.plants.base import Plant
 from rlc.sensing import PerfectSensor, Sensor
