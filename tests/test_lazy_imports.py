@@ -52,3 +52,27 @@ def test_schema_defaults_are_the_library_defaults():
                 assert read[field.name] == field.default, (cls.__name__, field.name)
     assert schema.RLCConfig().beta_ff == RLCGains().beta_ff and schema.ILCConfig().kp == ILCGains().kp
     assert schema.TwoLinkParametersConfig().m2 == TwoLinkParameters().m2
+
+
+def test_kernels_load_without_scipys_linear_algebra_and_blas_still_works():
+    """rlc's kernels load without SciPy's linear algebra (:mod:`rlc.jit`); a user's compiled ``np.dot`` and
+    ``np.linalg.solve`` still find BLAS and LAPACK, and ``np.convolve`` gives NumPy's numbers."""
+    probe = """
+import sys
+import numpy as np
+from rlc import TwoLinkPartition
+inertia = TwoLinkPartition.paper().nominal_inertia(np.zeros(4))  # a compiled kernel, loaded or compiled
+loaded = "scipy.linalg" in sys.modules
+import numba
+@numba.njit
+def user(a, b):
+    return np.dot(a, b), np.linalg.solve(a, b), np.convolve(b, b)
+a, b = np.array([[2.0, 1.0], [1.0, 3.0]]), np.array([1.0, 2.0])
+dot, solved, convolved = user(a, b)
+assert np.allclose(dot, a @ b) and np.allclose(solved, np.linalg.solve(a, b))
+assert np.allclose(convolved, np.convolve(b, b))
+print(loaded, inertia.shape)
+"""
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "(2,", "2)"]
