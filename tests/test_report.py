@@ -85,3 +85,32 @@ def test_log_tick_labels_are_matplotlibs_in_plain_text(low, high):
     theirs, mine = labels
     assert any(theirs)
     assert mine == [_plain(label) if label.startswith("$") else label for label in theirs]
+
+
+def _case_record(errors: np.ndarray, mode: str, epsilon: float) -> dict:
+    attrs = {"output_names": ["q1", "q2"], "output_units": ["rad", "rad"], "epsilon": epsilon, "mode": mode}
+    return {"metrics": {"max_abs_e": errors, "iteration": np.arange(len(errors))}, "attrs": attrs}
+
+
+def test_a_redrawn_max_error_page_is_the_page_drawn_afresh(tmp_path):
+    """The max-error page is built once per process and redrawn per case: nothing of the case drawn before (its
+    range, labels, legend, title) may show in the next one's image."""
+    from PIL import Image
+
+    from rlc.experiments.plots import MaxErrorPage
+
+    first = _case_record(np.geomspace([5.0, 2.0], [1e-7, 1e-6], 300), "reset", 0.05)
+    second = _case_record(np.geomspace([0.08, 0.05], [3e-4, 1e-4], 50), "repetitive", 0.01)
+    reused = MaxErrorPage(2)
+    reused.draw("first", first, tmp_path / "first.png")
+    reused.draw("second", second, tmp_path / "reused.png")
+    MaxErrorPage(2).draw("second", second, tmp_path / "fresh.png")
+    images = [np.asarray(Image.open(tmp_path / name).convert("RGB")) for name in ("reused.png", "fresh.png",
+                                                                                  "first.png")]
+    np.testing.assert_array_equal(images[0], images[1])
+    assert np.any(images[0] != images[2])
+    for j, axis in enumerate(reused.axes):  # the second case's curve and ε, all of them in view
+        low, high = axis.get_ylim()
+        values = second["metrics"]["max_abs_e"][:, j]
+        assert low <= min(values.min(), 0.01) and high >= max(values.max(), 0.01)
+        assert axis.get_xlim()[0] <= 0 and axis.get_xlim()[1] >= 49

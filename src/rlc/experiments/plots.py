@@ -81,28 +81,57 @@ def common_unit(units: list[str]) -> str:
     return units[0] if len(set(units)) == 1 else "mixed units"
 
 
+class MaxErrorPage:
+    """The max-error figure of cases with ``n_channels`` channels, built once and redrawn for each case: a new
+    figure's axes, ticks and lines are a third of its drawing time (the paper's experiment draws six of them)."""
+
+    def __init__(self, n_channels: int) -> None:
+        width = 5.2 * n_channels
+        self.figure, axes = plt.subplots(1, n_channels, figsize=(width, 3.6), squeeze=False)
+        self.figure.subplots_adjust(left=1.0 / width, right=1.0 - 0.15 / width, bottom=0.14, top=0.86, wspace=0.38)
+        self.axes = list(axes[0])
+        self.curves, self.epsilons = [], []
+        for axis in self.axes:
+            (curve,) = axis.semilogy([1.0], [1.0], marker="o", markersize=2.5, linewidth=1.2)
+            self.curves.append(curve)
+            self.epsilons.append(axis.axhline(1.0, color="k", linestyle="--", linewidth=0.9, label="ε"))
+            _log_minor_ticks(axis)
+            axis.grid(True, which="major", alpha=0.3)
+        self.title = self.figure.suptitle("")
+
+    def draw(self, case: str, data: dict, path: Path) -> Path:
+        """Redraw the page for ``case`` (its record read by :func:`rlc.experiments.storage.read_case`) into ``path``."""
+        m, attrs = data["metrics"], data["attrs"]
+        errors, iterations = m["max_abs_e"], m["iteration"]
+        for j, (axis, curve, epsilon) in enumerate(zip(self.axes, self.curves, self.epsilons)):
+            name, unit = channel(attrs, j)
+            curve.set_data(iterations, errors[:, j])
+            curve.set_label(name)
+            epsilon.set_ydata([attrs["epsilon"], attrs["epsilon"]])
+            axis.set_xlabel(_iteration_axis(attrs["mode"]))
+            axis.set_ylabel(f"max |e| of {name} ({unit})")
+            axis.relim()
+            axis.autoscale_view()
+            axis.legend()  # placed anew: the best corner depends on the curve
+        label = PAPER_FIGURES.get(attrs["mode"], "")
+        self.title.set_text(f"{case}: maximum tracking error ({attrs['mode']} mode)"
+                            f"{' — cf. paper ' + label if label else ''}")
+        with atomic_path(path) as temporary:
+            self.figure.savefig(temporary, dpi=110, format="png")
+        return path
+
+
+_PAGES: dict[int, MaxErrorPage] = {}
+
+
 def plot_max_error(case: str, data: dict, folder: Path) -> Path | None:
     """Max |e_j| against iteration for each joint, log scale, with ε (the paper's Figures 1–4)."""
-    m, attrs = data["metrics"], data["attrs"]
-    if len(m["iteration"]) == 0:
+    n = data["metrics"]["max_abs_e"].shape[1] if len(data["metrics"]["iteration"]) else 0
+    if n == 0:
         return None
-    errors, iterations = m["max_abs_e"], m["iteration"]
-    n = errors.shape[1]
-    width = 5.2 * n
-    figure, axes = plt.subplots(1, n, figsize=(width, 3.6), squeeze=False)
-    figure.subplots_adjust(left=1.0 / width, right=1.0 - 0.15 / width, bottom=0.14, top=0.86, wspace=0.38)
-    for j, axis in enumerate(axes[0]):
-        name, unit = channel(attrs, j)
-        axis.semilogy(iterations, errors[:, j], marker="o", markersize=2.5, linewidth=1.2, label=name)
-        axis.axhline(attrs["epsilon"], color="k", linestyle="--", linewidth=0.9, label="ε")
-        axis.set_xlabel(_iteration_axis(attrs["mode"]))
-        axis.set_ylabel(f"max |e| of {name} ({unit})")
-        _log_minor_ticks(axis)
-        axis.grid(True, which="major", alpha=0.3)
-        axis.legend()
-    label = PAPER_FIGURES.get(attrs["mode"], "")
-    figure.suptitle(f"{case}: maximum tracking error ({attrs['mode']} mode){' — cf. paper ' + label if label else ''}")
-    return _save(figure, folder / f"{case}_max_error.png", laid_out=True)
+    if n not in _PAGES:
+        _PAGES[n] = MaxErrorPage(n)
+    return _PAGES[n].draw(case, data, folder / f"{case}_max_error.png")
 
 
 def plot_tracking(case: str, data: dict, folder: Path) -> Path | None:
