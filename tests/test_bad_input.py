@@ -63,6 +63,24 @@ def test_nan_in_memory_or_trajectory(paper_plant, paper_partition, paper_traject
         SineCubedTrajectory((np.nan, 0.1), (0.0, 0.0))
 
 
+class _NaNOnTheSampleGrid(SineCubedTrajectory):
+    """A trajectory that is finite wherever its category is checked and NaN at one sample of the period grid."""
+
+    def derivatives(self, t, order):
+        values = super().derivatives(t, order)
+        if np.size(t) == 1001:  # the 1 ms samples of the paper's 1 s period
+            values[0][500, 1] = np.nan
+        return values
+
+
+@pytest.mark.parametrize("engine", ["compiled", "reference"])
+def test_a_reference_that_is_not_finite_is_bad_input_on_both_engines(paper_plant, paper_partition, engine):
+    trajectory = _NaNOnTheSampleGrid((np.deg2rad(10.0), np.deg2rad(10.0)), (-np.pi / 2, 0.0))
+    with pytest.raises(NonFiniteError, match="reference"):
+        simulate(paper_plant, paper_partition, trajectory, controller=RLCGains(), mode="reset", iterations=1,
+                 engine=engine)
+
+
 @pytest.mark.parametrize("period", [0.0, -1e-3, float("nan")])
 def test_zero_negative_or_nan_sampling_period(period):
     with pytest.raises((SamplingError, NonFiniteError), match="sample_period"):

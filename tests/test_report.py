@@ -83,6 +83,7 @@ def test_log_tick_labels_are_matplotlibs_in_plain_text(low, high):
         labels.append([tick.get_text() for minor in (False, True) for tick in axis.get_yticklabels(minor=minor)])
     plt.close(figure)
     theirs, mine = labels
+    assert PowerOfTenFormatter()(0.0) == "0"  # (Matplotlib's own gives a mathtext 0 there)
     assert any(theirs)
     assert mine == [_plain(label) if label.startswith("$") else label for label in theirs]
 

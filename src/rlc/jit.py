@@ -5,8 +5,10 @@ and that module imports ``scipy.linalg`` (0.1–0.2 s here, a tenth of ``rlc run
 to ask whether BLAS is there for one choice: whether ``np.convolve`` and ``np.correlate`` in compiled code call
 BLAS or a plain loop. rlc's kernels call neither, nor any BLAS function. So, unless SciPy's linear algebra is
 already loaded, that module is imported here with the probe failing: those two functions take the plain loop
-(the same numbers), and every other function (``np.dot``, ``np.linalg`` in a user's kernel) still finds BLAS,
-as Numba imports SciPy when it compiles them.
+(the same results up to rounding), and every other function (``np.dot``, ``np.linalg`` in a user's kernel) still
+finds BLAS, as Numba imports SciPy when it compiles them. The probe's failure lasts for that one import: another
+thread importing ``scipy.linalg.cython_blas`` at that very moment would see it fail too (import rlc before
+starting such threads).
 """
 
 from __future__ import annotations

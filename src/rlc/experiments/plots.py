@@ -46,6 +46,8 @@ class PowerOfTenFormatter(matplotlib.ticker.LogFormatterSciNotation):
         label = super().__call__(x, pos)  # "" where no label goes, mathtext where one does
         if not label.startswith("$"):
             return label
+        if x == 0:
+            return "0"
         fx = math.log(abs(x)) / math.log(self._base)
         exponent = math.floor(fx + 1e-9)
         coefficient = round(self._base ** (fx - exponent), 6)

@@ -142,11 +142,15 @@ _SPECIALISED: dict[tuple, Callable[..., tuple[int, int]]] = {}
 
 
 def _family_of(controller) -> tuple[str, object]:
-    """The law's kernel family and needs (once per law for hashable laws: frozen dataclasses of plain values)."""
-    try:
-        return _cached_family(controller)
-    except TypeError:  # a law with an unhashable field
-        return controller.kernel_family(), controller.needs()
+    """The law's kernel family and needs: once per law for frozen dataclasses of hashable values (a law that
+    can change is asked every time)."""
+    params = getattr(type(controller), "__dataclass_params__", None)
+    if params is not None and params.frozen:
+        try:
+            return _cached_family(controller)
+        except TypeError:  # an unhashable field
+            pass
+    return controller.kernel_family(), controller.needs()
 
 
 @functools.lru_cache(maxsize=256)

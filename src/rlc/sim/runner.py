@@ -112,17 +112,19 @@ class RunStart:
 
 
 def _period_reference(trajectory: Trajectory, n_samples: int, sample_period: float, order: int) -> np.ndarray:
-    """One period's reference samples ``[x̄_d, x_d^{(m)}]`` (N+1, (m+1) n), computed once per (trajectory,
-    sampling) for hashable trajectories."""
+    """One period's reference samples ``[x̄_d, x_d^{(m)}]`` (N+1, (m+1) n), computed and checked finite once per
+    (trajectory, sampling) for hashable trajectories (NonFiniteError naming the reference otherwise)."""
     try:
         return _cached_reference(trajectory, n_samples, sample_period, order)
     except TypeError:  # an unhashable trajectory
-        return reference_samples(trajectory, np.arange(n_samples + 1) * sample_period, order)
+        return _finite_reference(trajectory, n_samples, sample_period, order)
 
 
-@functools.lru_cache(maxsize=32)
-def _cached_reference(trajectory: Trajectory, n_samples: int, sample_period: float, order: int) -> np.ndarray:
-    return reference_samples(trajectory, np.arange(n_samples + 1) * sample_period, order)
+def _finite_reference(trajectory: Trajectory, n_samples: int, sample_period: float, order: int) -> np.ndarray:
+    return finite_array("reference", reference_samples(trajectory, np.arange(n_samples + 1) * sample_period, order))
+
+
+_cached_reference = functools.lru_cache(maxsize=32)(_finite_reference)
 
 
 def _engine(engine: str, plant: Plant, partition: Partition) -> str:
