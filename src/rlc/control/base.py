@@ -144,9 +144,11 @@ class ControllerSpec(abc.ABC):
         return {}
 
     def kernel_family(self) -> str:
-        """The law's name and its compile-time options (letters, digits, underscores): names the compiled loops."""
+        """The law's name and the values of its compile-time options in the order of their names (``rlc_1x1x1x1``:
+        short, as it is part of the compiled loops' cache file names); names the compiled loops."""
         constants = self.kernel_constants()
-        return "_".join([self.name, *(f"{key.lower()}{value}" for key, value in sorted(constants.items()))])
+        values = "x".join(str(int(value)) for _, value in sorted(constants.items()))
+        return f"{self.name}_{values}" if values else self.name
 
     def needs(self) -> Needs:
         """The partition outputs this law uses (all of them unless a law says otherwise)."""
