@@ -10,6 +10,7 @@ import pytest
 from rlc import RLCGains, RunStart, TwoLinkArm, TwoLinkPartition, simulate
 from rlc.sim.modes import MODES
 from rlc.plants.two_link import TorqueDisturbance, two_link_dynamics
+from rlc.sim.results import Trial
 from rlc.sim.runner import RunInterrupted
 
 
@@ -40,6 +41,35 @@ def test_interruption_keeps_completed_iterations(paper_plant, paper_partition, p
     reference = simulate(paper_plant, paper_partition, paper_trajectory, controller=RLCGains(), mode="reset",
                          iterations=3)
     np.testing.assert_array_equal(kept.memory, reference.memory)
+
+
+@pytest.mark.parametrize("mode", ["reset", "align"])
+def test_ctrl_c_inside_an_iterations_bookkeeping_never_counts_it_half(paper_plant, paper_partition,
+                                                                      paper_trajectory, monkeypatch, mode):
+    """Ctrl-C while iteration 2 is being kept (its memory and end state already copied, its metrics row not yet
+    appended): the result is that of 2 iterations, memory, end state, metrics and trials alike, so a resume
+    from it learns no iteration twice."""
+    import rlc.sim.runner as runner
+
+    made = []
+
+    def trial_then_ctrl_c(*args):
+        made.append(args)
+        if len(made) == 3:
+            raise KeyboardInterrupt
+        return Trial(*args)
+
+    common = dict(controller=RLCGains(), mode=mode)
+    monkeypatch.setattr(runner, "Trial", trial_then_ctrl_c)
+    with pytest.raises(RunInterrupted, match="2 completed iteration") as caught:
+        simulate(paper_plant, paper_partition, paper_trajectory, iterations=5, **common)
+    monkeypatch.undo()
+    kept = caught.value.result
+    two = simulate(paper_plant, paper_partition, paper_trajectory, iterations=2, **common)
+    assert kept.iterations == 2 and kept.kept == [0, 1] and len(kept.trials) == 2
+    np.testing.assert_array_equal(kept.memory, two.memory)
+    np.testing.assert_array_equal(kept.final_state, two.final_state)
+    np.testing.assert_array_equal(kept.trials[1].x, two.trials[1].x)
 
 
 def test_disturbance_phases_repeat_only_when_asked():

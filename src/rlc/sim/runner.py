@@ -271,12 +271,20 @@ def simulate(
     completed_memory = law.memory.copy()
     state = previous_end
     first_start = mode.start(first, desired=reference[0, :nx], previous_end=state, errors=errors)
+    # (memory, end state) after each count of completed iterations that a Ctrl-C may still need: an iteration
+    # counts once its metrics row is appended, so a Ctrl-C between its bookkeeping steps never pairs the metrics
+    # of i iterations with the memory of i + 1 (a resume would then learn an iteration twice)
+    snapshots = {0: (completed_memory, state)}
 
     def finished() -> RunResult:
-        """The result of the iterations completed so far."""
+        """The result of the iterations completed so far (those with a metrics row)."""
+        done = len(rows)
+        memory, end = snapshots[done]
+        trials = [(index, trial) for index, trial in zip(result.kept, result.trials) if index < first + done]
+        result.kept, result.trials = [index for index, _ in trials], [trial for _, trial in trials]
         result.metrics = _columns(rows)
-        result.memory = completed_memory
-        result.final_state = first_start if state is None else state
+        result.memory = memory
+        result.final_state = first_start if end is None else end
         return result
 
     try:
@@ -315,11 +323,13 @@ def simulate(
                 metrics.update(evaluate(memory_before, law.memory, logs.x, logs.sigma))
             completed_memory = law.memory.copy()
             state = logs.x[n_samples].copy()
+            snapshots[len(rows) + 1] = (completed_memory, state)
             if keep.keeps(i - first, iterations):  # the trial takes the logs; the next period writes new ones
                 result.trials.append(Trial(t0 + sample_times, logs.x, logs.sigma, logs.u, memory_before, reference))
                 result.kept.append(i)
                 logs = new_logs() if i + 1 < first + iterations else None
             rows.append(metrics)
+            snapshots.pop(len(rows) - 1, None)
             if on_iteration is not None:
                 on_iteration(i, metrics)
     except KeyboardInterrupt:
