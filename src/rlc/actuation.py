@@ -17,7 +17,6 @@ constant τ (``u[k] = u[k−1] + (1 − e^{−T_s/τ})(u_sat[k] − u[k−1])``,
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
@@ -26,6 +25,7 @@ import numpy as np
 
 from rlc.errors import InvalidParameterError, ShapeError
 from rlc.kernels import shaped
+from rlc.memo import by_value
 from rlc.validation import nonnegative_scalar, positive_scalar
 
 
@@ -168,17 +168,8 @@ class Actuator:
         return int(self.delay_samples) if self.delay_known else 0
 
     def kernel_params(self, *, n_channels: int, sample_period: float) -> ActuatorParams:
-        """Typed parameters of the kernel (built once per actuator and sampling when the actuator is hashable;
-        the kernel only reads them)."""
-        try:
-            return _cached_params(self, n_channels, sample_period)
-        except TypeError:  # a list among the fields
-            return self._kernel_params(n_channels, sample_period)
-
-    def _kernel_params(self, n_channels: int, sample_period: float) -> ActuatorParams:
-        rate = per_channel("rate_limit", self.rate_limit, n_channels) * sample_period
-        lag = 1.0 if self.lag_s == 0.0 else 1.0 - math.exp(-sample_period / self.lag_s)
-        return ActuatorParams(self.limits(n_channels), rate, int(self.delay_samples), lag)
+        """Typed parameters of the kernel (built once per actuator and sampling; the kernel only reads them)."""
+        return _actuator_params(self, n_channels, sample_period)
 
     def init_state(self, *, n_channels: int) -> ActuatorState:
         return ActuatorState(np.zeros((int(self.delay_samples) + 1, n_channels)), np.zeros(1, dtype=np.int64),
@@ -193,6 +184,8 @@ class Actuator:
             state.output[:] = 0.0
 
 
-@functools.lru_cache(maxsize=64)
-def _cached_params(actuator: Actuator, n_channels: int, sample_period: float) -> ActuatorParams:
-    return actuator._kernel_params(n_channels, sample_period)
+@by_value(maxsize=64)
+def _actuator_params(actuator: Actuator, n_channels: int, sample_period: float) -> ActuatorParams:
+    rate = per_channel("rate_limit", actuator.rate_limit, n_channels) * sample_period
+    lag = 1.0 if actuator.lag_s == 0.0 else 1.0 - math.exp(-sample_period / actuator.lag_s)
+    return ActuatorParams(actuator.limits(n_channels), rate, int(actuator.delay_samples), lag)

@@ -14,13 +14,13 @@ condition that fails.
 from __future__ import annotations
 
 import abc
-import functools
 import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from rlc.errors import InvalidParameterError, ShapeError, TrajectoryCategoryError
+from rlc.memo import by_value
 from rlc.validation import finite_array, positive_scalar
 
 MODE_CATEGORY = {"reset": 1, "align": 2, "repetitive": 3}
@@ -266,10 +266,7 @@ def require_category(trajectory: Trajectory, *, mode: str, order: int) -> Trajec
     if mode not in MODE_CATEGORY:
         raise InvalidParameterError(f"unknown mode {mode!r}; choose one of {sorted(MODE_CATEGORY)}")
     needed = MODE_CATEGORY[mode]
-    try:
-        result = _cached_classify(trajectory, order)
-    except TypeError:  # an unhashable trajectory: classify it again
-        result = classify(trajectory, order=order)
+    result = _cached_classify(trajectory, order)
     if not result.satisfies(needed):
         roman = {1: "I", 2: "II", 3: "III"}[needed]
         raise TrajectoryCategoryError(
@@ -278,9 +275,9 @@ def require_category(trajectory: Trajectory, *, mode: str, order: int) -> Trajec
     return result
 
 
-@functools.lru_cache(maxsize=64)
+@by_value(maxsize=64)
 def _cached_classify(trajectory: Trajectory, order: int) -> TrajectoryClass:
-    """:func:`classify` once per (trajectory, order) for hashable trajectories (frozen dataclasses)."""
+    """:func:`classify` once per (trajectory, order) for trajectories that are values (frozen dataclasses)."""
     return classify(trajectory, order=order)
 
 

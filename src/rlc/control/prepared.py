@@ -44,6 +44,11 @@ class PreparedLaw:
         """The law's memory (its own array), shape :meth:`ControllerSpec.memory_shape`."""
         return self.state.memory
 
+    def begin_period(self, *, continuing: bool) -> None:
+        """Start a period (as :meth:`rlc.control.online.OnlineController.begin_period`): the law resets what
+        belongs to one period unless ``continuing``."""
+        self.spec.begin_period(self.state, continuing=continuing)
+
 
 def checked_memory(name: str, memory: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """A finite float copy of ``memory`` of shape ``shape``; ShapeError or NonFiniteError naming ``name``."""

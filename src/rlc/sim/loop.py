@@ -21,7 +21,6 @@ it happened.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -29,6 +28,7 @@ import numpy as np
 
 from rlc.control.base import sigma_of
 from rlc.kernels import specialise
+from rlc.memo import by_value
 
 STATUS_OK, STATUS_STATE, STATUS_INPUT = 0, 1, 2
 
@@ -141,20 +141,10 @@ def _period_loop(x0, t0, timing, n_learned, reference, coefficients, plant_param
 _SPECIALISED: dict[tuple, Callable[..., tuple[int, int]]] = {}
 
 
+@by_value(maxsize=256)
 def _family_of(controller) -> tuple[str, object]:
-    """The law's kernel family and needs: once per law for frozen dataclasses of hashable values (a law that
-    can change is asked every time)."""
-    params = getattr(type(controller), "__dataclass_params__", None)
-    if params is not None and params.frozen:
-        try:
-            return _cached_family(controller)
-        except TypeError:  # an unhashable field
-            pass
-    return controller.kernel_family(), controller.needs()
-
-
-@functools.lru_cache(maxsize=256)
-def _cached_family(controller) -> tuple[str, object]:
+    """The law's kernel family and needs (once per law that is a value; a law that can change is asked every
+    time)."""
     return controller.kernel_family(), controller.needs()
 
 

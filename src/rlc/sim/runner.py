@@ -9,7 +9,6 @@ their sampled signals (:mod:`rlc.sim.keep`). The runner knows no law: a law eval
 
 from __future__ import annotations
 
-import functools
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ from rlc.control.online import OnlineController
 from rlc.control.prepared import prepare_law
 from rlc.errors import DivergenceError, InvalidParameterError, RLCError, SamplingError, ShapeError, SlowPathWarning
 from rlc.jit import nb
+from rlc.memo import by_value
 from rlc.partitions.base import Partition
 from rlc.plants.base import Plant
 from rlc.sensing import PerfectSensor, Sensor
@@ -111,20 +111,11 @@ class RunStart:
     iteration: int = 0
 
 
+@by_value(maxsize=32)
 def _period_reference(trajectory: Trajectory, n_samples: int, sample_period: float, order: int) -> np.ndarray:
     """One period's reference samples ``[x̄_d, x_d^{(m)}]`` (N+1, (m+1) n), computed and checked finite once per
-    (trajectory, sampling) for hashable trajectories (NonFiniteError naming the reference otherwise)."""
-    try:
-        return _cached_reference(trajectory, n_samples, sample_period, order)
-    except TypeError:  # an unhashable trajectory
-        return _finite_reference(trajectory, n_samples, sample_period, order)
-
-
-def _finite_reference(trajectory: Trajectory, n_samples: int, sample_period: float, order: int) -> np.ndarray:
+    (trajectory, sampling) for trajectories that are values (NonFiniteError naming the reference otherwise)."""
     return finite_array("reference", reference_samples(trajectory, np.arange(n_samples + 1) * sample_period, order))
-
-
-_cached_reference = functools.lru_cache(maxsize=32)(_finite_reference)
 
 
 def _engine(engine: str, plant: Plant, partition: Partition) -> str:
@@ -292,10 +283,7 @@ def simulate(
             t0 = mode.clock(i, period)
             x0 = np.ascontiguousarray(mode.start(i, desired=reference[0, :nx], previous_end=state, errors=errors))
             continuing = mode.continuing and state is not None
-            if online is not None:
-                online.begin_period(continuing=continuing)
-            else:
-                controller.begin_period(law.state, continuing=continuing)
+            law.begin_period(continuing=continuing)
             sensor.begin_period(sensor_part.state, x0=x0, iteration=i, continuing=continuing)
             actuator.begin_period(actuator_part.state, continuing=continuing)
             memory_before = completed_memory
