@@ -12,6 +12,8 @@ import os
 import signal
 import sys
 
+from rlc.startup import hold_collection
+
 EXIT_INTERRUPTED = 130
 SINGLE_THREADED_MATH = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Set to 1 unless the user set them: rlc's matrices are tiny, and an idle OpenBLAS pool spins on every core after a
@@ -24,6 +26,7 @@ def main() -> None:
     """Run the ``rlc`` command line and exit with its status."""
     for variable in SINGLE_THREADED_MATH:
         os.environ.setdefault(variable, "1")
+    hold_collection()  # released by each long command once its imports are done (rlc.startup)
     try:
         from rlc.cli import INTERRUPTED, app
 

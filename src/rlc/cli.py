@@ -24,6 +24,7 @@ import typer
 
 from rlc import __version__
 from rlc.cli_robot import memory_app, robot_app
+from rlc.startup import release_collection
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Robust learning control (Xu, Viswanathan & Qu 2000): run experiments, plot results.")
@@ -262,7 +263,8 @@ def run(
 def _run_command(config, out, assignments, resume, resume_anyway, overwrite, drawer, quiet, strict) -> None:
     experiment = _load(config, assignments)
     setups = _validate(experiment)
-    _gain_checks(setups, strict=strict, show=False)
+    _gain_checks(setups, strict=strict, show=False)  # Numba's first use: the start-up is over
+    release_collection()
     folder = out if out is not None else resume if resume is not None else Path("runs") / experiment.name
     plans = _plan(experiment, setups, resume, resume_anyway)
     _print_plan(experiment, plans)
@@ -327,6 +329,7 @@ def compare(
     except _bad_input_errors() as error:
         raise _fail(str(error)) from None
     setups = _validate(comparison.config)
+    release_collection()
     folder = out if out is not None else Path("runs") / comparison.config.name
 
     def work(progress, phase):
@@ -383,6 +386,7 @@ def sweep(
     except _bad_input_errors() as error:
         raise _fail(str(error)) from None
     folder = resume if resume is not None else out if out is not None else Path("runs") / study.experiment.name
+    release_collection()
     try:
         with progress_bar(_console(), label="points", quiet=quiet) as update:
             outcome = run_sweep(study, folder, options=options, resume=resume is not None, notice=_warn,
@@ -420,6 +424,7 @@ def plot(
 
     _check_figures(figures)
     experiment = _load(directory / "config.toml", []) if (directory / "config.toml").is_file() else None
+    release_collection()
     try:
         replot(directory, experiment, figures=figures)
     except _bad_input_errors() as error:

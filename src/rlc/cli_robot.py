@@ -12,6 +12,8 @@ from pathlib import Path
 
 import typer
 
+from rlc.startup import release_collection
+
 robot_app = typer.Typer(add_completion=False, no_args_is_help=True, help="Run learning control on a real robot.")
 memory_app = typer.Typer(add_completion=False, no_args_is_help=True,
                          help="Move learning memories between simulated runs and online controllers.")
@@ -90,6 +92,7 @@ def robot_run(
     _say(check.line)
     for warning in check.warnings:
         _stderr("[bold yellow]warning:[/]", warning)
+    release_collection()
     try:
         session = Session(task, partition, host=host, periods=periods or settings.run.periods,
                           memory_path=memory_path, print_line=_say)

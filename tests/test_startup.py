@@ -1,0 +1,150 @@
+"""The command's start-up holds the garbage collector and every long command releases it before its work; the
+summary page drawn in a process forked from the figure worker is the page drawn alone, a failure in it is
+reported, and the forked process dies with the worker."""
+
+from __future__ import annotations
+
+import gc
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from rlc import startup
+
+TINY = 'name = "t"\n[run]\niterations = 2\n[cases.one]\n[cases.two]\nrun.mode = "align"\n'
+
+
+@pytest.fixture
+def collector():
+    """Leave the collector as the test found it (enabled, nothing frozen)."""
+    enabled = gc.isenabled()
+    yield
+    gc.unfreeze()
+    startup._HELD["by_entry_point"] = False
+    (gc.enable if enabled else gc.disable)()
+
+
+def test_held_collection_is_released_frozen_and_only_if_the_entry_point_held_it(collector):
+    gc.enable()
+    startup.release_collection()  # not held: nothing changes
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    startup.hold_collection()
+    assert not gc.isenabled()
+    startup.release_collection()
+    assert gc.isenabled() and gc.get_freeze_count() > 0
+    gc.unfreeze()
+    gc.disable()  # the embedding program turned it off itself: the entry point must not turn it on
+    startup.hold_collection()
+    startup.release_collection()
+    assert not gc.isenabled() and gc.get_freeze_count() == 0
+
+
+SPY = """
+import gc, sys
+import rlc.experiments.execute as execute
+real = execute.simulate
+def spy(*args, **kwargs):
+    print("collector", gc.isenabled(), gc.get_freeze_count() > 0, file=sys.stderr)
+    return real(*args, **kwargs)
+execute.simulate = spy
+sys.argv = ["rlc", "run", {config!r}, "--out", {out!r}, "--quiet", "--figures", "none"]
+from rlc.__main__ import main
+main()
+"""
+
+
+def test_rlc_run_simulates_with_the_collector_on_and_the_start_up_frozen(tmp_path):
+    config = tmp_path / "t.toml"
+    config.write_text(TINY)
+    done = subprocess.run([sys.executable, "-c", SPY.format(config=str(config), out=str(tmp_path / "out"))],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    seen = [line for line in done.stderr.splitlines() if line.startswith("collector")]
+    assert seen == ["collector True True"] * 2, done.stderr
+
+
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory):
+    from rlc.experiments.execute import run_experiment
+    from rlc.experiments.schema import load
+
+    folder = tmp_path_factory.mktemp("run")
+    config = folder / "t.toml"
+    config.write_text(TINY)
+    run_experiment(load(config), folder / "out", figures="none")
+    return folder / "out"
+
+
+def _pixels(path: Path) -> np.ndarray:
+    return np.asarray(Image.open(path))
+
+
+def test_the_forked_summary_page_is_the_page_drawn_alone(saved_run, tmp_path):
+    from rlc.experiments.figures import _draw_case, _draw_last_case_and_summary, _draw_summary
+
+    together, alone = tmp_path / "together", tmp_path / "alone"
+    together.mkdir()
+    alone.mkdir()
+    case = (str(saved_run / "two" / "trials.h5"), "two", str(together), ("max_error",))
+    _draw_last_case_and_summary(case, (str(saved_run), ["one", "two"], str(together)))
+    _draw_case(case[0], "two", str(alone), ("max_error",))
+    _draw_summary(str(saved_run), ["one", "two"], str(alone))
+    for name in ("two_max_error.png", "summary_max_error.png"):
+        assert np.array_equal(_pixels(together / name), _pixels(alone / name)), name
+
+
+def test_a_failing_summary_page_is_reported_and_the_case_figures_still_drawn(saved_run, tmp_path):
+    from rlc.experiments.figures import _draw_last_case_and_summary
+
+    case = (str(saved_run / "two" / "trials.h5"), "two", str(tmp_path), ("max_error",))
+    with pytest.raises(RuntimeError, match="summary page could not be drawn.*missing"):
+        _draw_last_case_and_summary(case, (str(saved_run), ["one", "missing"], str(tmp_path)))
+    assert (tmp_path / "two_max_error.png").exists() and not (tmp_path / "summary_max_error.png").exists()
+
+
+ORPHAN = """
+import os, sys, time
+from rlc.experiments import figures
+def slow(out_dir, names, folder):
+    open({pid_file!r}, "w").write(str(os.getpid()))
+    time.sleep(60)
+figures._draw_summary = slow
+figures._draw_case = lambda *arguments: time.sleep(60)
+figures._draw_last_case_and_summary((), ((), (), ()))
+"""
+
+
+def test_the_forked_summary_process_dies_with_its_worker(tmp_path):
+    pid_file = tmp_path / "child.pid"
+    worker = subprocess.Popen([sys.executable, "-c", ORPHAN.format(pid_file=str(pid_file))])
+    try:
+        deadline = time.monotonic() + 60
+        while not pid_file.exists() or not pid_file.read_text():
+            assert time.monotonic() < deadline and worker.poll() is None, "the summary process never started"
+            time.sleep(0.05)
+        child = int(pid_file.read_text())
+    finally:
+        worker.kill()
+        worker.wait(timeout=30)
+    deadline = time.monotonic() + 10
+    while _alive(child):
+        assert time.monotonic() < deadline, f"the forked summary process {child} outlived its worker"
+        time.sleep(0.05)
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, dead but not yet reaped by init, counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+    except OSError:
+        os.kill(pid, 0)
+        return True
