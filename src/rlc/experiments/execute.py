@@ -260,10 +260,15 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
         drawer.finish(folder, names, progress=progress)
         finish_report(folder, names, config)
 
+    order = list(config.cases)
+
+    def after_case(folder: Path, name: str) -> None:  # the last case's figures come with the summary page
+        drawer.submit(folder, name, summary_of=order if name == order[-1] else None)
+
     try:
         return run_cases(config, out_dir, resume_dir=resume_dir, progress=progress, setups=setups,
                          overwrite=overwrite, resume_anyway=resume_anyway, finish=finish_run,
-                         after_case=drawer.submit, report=lambda folder, names: finish_report(folder, names, config))
+                         after_case=after_case, report=lambda folder, names: finish_report(folder, names, config))
     finally:
         drawer.close()
 

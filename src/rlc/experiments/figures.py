@@ -3,17 +3,24 @@
 ``--figures default`` draws the summary page and each case's maximum-error figure (the paper's Figures 1–4);
 ``--figures all`` adds the tracking, memory and evaluation figures; ``--figures none`` draws none (``rlc plot``
 draws any of them later from the saved results). The figures of a case are drawn by one worker process as soon
-as the case's record is saved, so on two cores drawing overlaps the simulation of the next case; the figures are
-built in a temporary folder and renamed onto ``figures/`` when all are drawn.
+as the case's record is saved, so on two cores drawing overlaps the simulation of the next case. Once the last
+case is saved nothing simulates any more: the worker draws its figures and, in a process forked from it, the
+summary page at the same time. The figures are built in a temporary folder and renamed onto ``figures/`` when
+all are drawn.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import concurrent.futures.process
+import ctypes
+import ctypes.util
 import multiprocessing
+import os
 import shutil
 import signal
+import sys
+import traceback
 from pathlib import Path
 
 from rlc.atomic import deferred_interrupts
@@ -43,6 +50,48 @@ def _draw_summary(out_dir: str, names: list[str], folder: str) -> str:
     from rlc.experiments.plots import plot_cases_summary
 
     return str(plot_cases_summary(out_dir, names, folder))
+
+
+def _draw_last_case_and_summary(case_arguments: tuple, summary_arguments: tuple) -> list[str]:
+    """The last case's figures here and the summary page in a forked child, at the same time (the worker runs no
+    other thread, so it forks safely; the child dies with it). Where ``fork`` is missing, one after the other."""
+    if not hasattr(os, "fork"):
+        return [*_draw_case(*case_arguments), _draw_summary(*summary_arguments)]
+    reader, writer = os.pipe()
+    parent = os.getpid()
+    child = os.fork()
+    if child == 0:  # pragma: no cover - runs in the forked child, which leaves by os._exit
+        os.close(reader)
+        status = 1
+        try:
+            _die_with(parent)
+            _draw_summary(*summary_arguments)
+            status = 0
+        except BaseException:  # noqa: BLE001 - the parent reports it
+            os.write(writer, traceback.format_exc()[-4000:].encode("utf-8", "replace"))
+        finally:
+            os._exit(status)
+    os.close(writer)
+    try:
+        drawn = _draw_case(*case_arguments)
+    finally:
+        with os.fdopen(reader, "rb") as stream:
+            failure = stream.read().decode("utf-8", "replace").strip()
+        _, status = os.waitpid(child, 0)
+    if status != 0:  # the error's last line first, then the child's traceback
+        reason = failure.splitlines()[-1] if failure else f"the process ended with wait status {status}"
+        raise RuntimeError(f"the summary page could not be drawn: {reason}" + (f"\n{failure}" if failure else ""))
+    return drawn
+
+
+def _die_with(parent: int) -> None:
+    """Have the kernel kill this process when its parent dies (Linux): a stopped worker leaves no child that
+    still writes into a figures folder being removed."""
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
 
 
 def _started() -> None:
@@ -81,6 +130,7 @@ class FigureDrawer:
         self._workers = workers if workers is not None else 1
         self._pool: concurrent.futures.ProcessPoolExecutor | None = None
         self._futures: list[tuple] = []  # (function, arguments, future or None: run here)
+        self._summarised: tuple[str, ...] | None = None  # the cases whose summary page is drawn or on its way
         self._staging: Path | None = None
         self._parent: Path | None = None
 
@@ -112,13 +162,22 @@ class FigureDrawer:
             self._staging, self._parent = stage_folder(parent, "figures"), parent
         return self._staging
 
-    def submit(self, parent: Path, case: str) -> None:
-        """Draw the figures of ``case`` (saved in ``parent/case``) in the worker, or later in :meth:`finish`."""
+    def submit(self, parent: Path, case: str, *, summary_of: list[str] | None = None) -> None:
+        """Draw the figures of ``case`` (saved in ``parent/case``) in the worker, or later in :meth:`finish`.
+        ``summary_of``: the run's cases, when ``case`` is the last of them — the worker draws the summary page
+        beside the case's figures (this process would draw one after the other)."""
         if not self.kinds:
             return
         folder = self._folder(parent)
         arguments = (str(parent / case / "trials.h5"), case, str(folder), self.kinds)
-        self._futures.append((_draw_case, arguments, self._submit(_draw_case, arguments)))
+        if summary_of is None or not self._parallel:
+            self._futures.append((_draw_case, arguments, self._submit(_draw_case, arguments)))
+            return
+        summary = (str(parent), list(summary_of), str(folder))
+        both = self._submit(_draw_last_case_and_summary, (arguments, summary))
+        self._futures.append((_draw_case, arguments, both))
+        self._futures.append((_draw_summary, summary, both))
+        self._summarised = tuple(summary_of)
 
     def _submit(self, function, arguments):
         """``function(*arguments)`` in the worker (a future), or None to run it here (no worker, or it broke)."""
@@ -140,8 +199,9 @@ class FigureDrawer:
         if not self._futures:
             for case in names:
                 self.submit(parent, case)
-        summary = (str(parent), list(names), str(folder))
-        self._futures.append((_draw_summary, summary, self._submit(_draw_summary, summary)))
+        if self._summarised != tuple(names):
+            summary = (str(parent), list(names), str(folder))
+            self._futures.append((_draw_summary, summary, self._submit(_draw_summary, summary)))
         total = len(self._futures)
         for done, (function, arguments, future) in enumerate(self._futures, start=1):
             if not _finished_by_worker(future):
@@ -153,6 +213,7 @@ class FigureDrawer:
             publish_folder(folder, parent / "figures")
         self._staging = None
         self._futures = []
+        self._summarised = None
 
     def close(self) -> None:
         """Stop the worker (cancelling what it has not drawn) and remove an unpublished figures folder."""
@@ -166,6 +227,7 @@ class FigureDrawer:
                 process.terminate()
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        self._summarised = None
         if self._staging is not None and self._staging.exists():
             shutil.rmtree(self._staging, ignore_errors=True)
         self._staging = None
