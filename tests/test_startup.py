@@ -148,3 +148,22 @@ def _alive(pid: int) -> bool:
     except OSError:
         os.kill(pid, 0)
         return True
+
+
+def test_a_worker_s_summary_page_reuses_the_records_it_drew_and_no_other_process_does(saved_run, tmp_path,
+                                                                                       monkeypatch):
+    from rlc.experiments import plots
+
+    monkeypatch.setattr(plots, "_SEEN", None)
+    reads = []
+    real = plots.read_case
+    monkeypatch.setattr(plots, "read_case", lambda path, **options: reads.append(Path(path).parent.name)
+                        or real(path, **options))
+    plots.plot_case(saved_run / "one" / "trials.h5", "one", tmp_path, ("max_error",))
+    plots.plot_cases_summary(saved_run, ["one", "two"], tmp_path)
+    assert reads == ["one", "one", "two"]  # not a worker: every record read again
+    reads.clear()
+    plots.remember_records()
+    plots.plot_case(saved_run / "one" / "trials.h5", "one", tmp_path, ("max_error",))
+    plots.plot_cases_summary(saved_run, ["one", "two"], tmp_path)
+    assert reads == ["one", "two"]  # the case it drew is not read again

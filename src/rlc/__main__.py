@@ -20,12 +20,17 @@ SINGLE_THREADED_MATH = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THRE
 call. With the figures drawn by a worker process beside the simulation on two cores, the spinning pools of the two
 processes cost the paper experiment's six cases 1.79 s of simulation instead of 0.94–1.27 s. The figure worker and
 the sweep workers inherit the setting."""
+WITHOUT_PYDANTIC_PLUGINS = ("PYDANTIC_DISABLE_PLUGINS", "__all__")
+"""Set unless the user set it: pydantic looks for plugins (observability hooks on validation, which rlc's configs
+do not use) in every installed package's entry points the first time it builds a validator — 0.02–0.04 s of
+every command that reads a config."""
 
 
 def main() -> None:
     """Run the ``rlc`` command line and exit with its status."""
     for variable in SINGLE_THREADED_MATH:
         os.environ.setdefault(variable, "1")
+    os.environ.setdefault(*WITHOUT_PYDANTIC_PLUGINS)
     hold_collection()  # released by each long command once its imports are done (rlc.startup)
     try:
         from rlc.cli import INTERRUPTED, app

@@ -20,7 +20,6 @@ import numpy as np
 
 from rlc.actuation import Actuator, per_channel
 from rlc.control.base import ControllerSpec
-from rlc.control.baselines import ILCGains, TwoLinkAdaptive, TwoLinkComputedTorque
 from rlc.control.rlc import RLCGains
 from rlc.errors import RLCError
 from rlc.experiments.estimate import check_memory, check_samples, keep_policy, kept_count, run_bytes
@@ -271,6 +270,8 @@ def build_controller(case: CaseConfig, parameters, partition: Partition) -> Cont
     if c.kind == "rlc":
         return RLCGains(c.beta_ff, c.beta_fb, c.switching, c.boundary_layer, c.learning_law, c.robust_part,
                         c.gain_scaling, c.q_filter_hz, c.forgetting)
+    from rlc.control.baselines import ILCGains, TwoLinkAdaptive, TwoLinkComputedTorque  # 10 ms an RLC run spares
+
     if c.kind == "ilc":
         return ILCGains(c.kp, c.kd, c.learn_p, c.learn_d, c.q_filter_hz)
     if parameters is None:

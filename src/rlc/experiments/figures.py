@@ -99,8 +99,11 @@ def _started() -> None:
 
 
 def _warm_up() -> None:
-    """Import matplotlib and the plotting module in the worker before the first case lands."""
-    import rlc.experiments.plots  # noqa: F401
+    """Import matplotlib and the plotting module in the worker before the first case lands; the worker serves one
+    run, so the summary page reuses what it read of each case."""
+    from rlc.experiments.plots import remember_records
+
+    remember_records()
 
 
 def _finished_by_worker(future: concurrent.futures.Future | None) -> bool:

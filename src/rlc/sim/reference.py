@@ -9,14 +9,18 @@ just the law.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from rlc.actuation import Actuator
-from rlc.control.online import OnlineController
 from rlc.kernels import FixedSignature
 from rlc.plants.base import Plant
 from rlc.sensing import Sensor
 from rlc.sim.loop import STATUS_INPUT, STATUS_OK, STATUS_STATE, Logs, Part
+
+if TYPE_CHECKING:  # the compiled engine, which imports this module too, never makes one
+    from rlc.control.online import OnlineController
 
 
 def reference_period(

@@ -17,7 +17,6 @@ import numpy as np
 
 from rlc.actuation import Actuator
 from rlc.control.base import ControllerSpec
-from rlc.control.online import OnlineController
 from rlc.control.prepared import prepare_law
 from rlc.errors import DivergenceError, InvalidParameterError, RLCError, SamplingError, ShapeError, SlowPathWarning
 from rlc.jit import nb
@@ -236,6 +235,8 @@ def simulate(
                           known_limit=actuator.known_limit(n), known_delay=known_delay, reference=reference)
         loop = period_loop(plant, partition, sensor, controller, actuator)
     else:  # the reference loop steps the law through the online controller, as a robot driver does
+        from rlc.control.online import OnlineController  # the reference engine's alone (12 ms of imports)
+
         law = online = OnlineController(controller, partition, n_samples=n_samples, sample_period=ts,
                                         memory=start.memory, torque_limit=actuator.limits(n),
                                         limit_known=actuator.limit_known, known_delay=known_delay,
