@@ -150,20 +150,23 @@ def _alive(pid: int) -> bool:
         return True
 
 
-def test_a_worker_s_summary_page_reuses_the_records_it_drew_and_no_other_process_does(saved_run, tmp_path,
-                                                                                       monkeypatch):
-    from rlc.experiments import plots
+def test_remembered_records_are_read_once_and_only_while_remembering(saved_run, tmp_path, monkeypatch):
+    from rlc.experiments import plots, storage
 
-    monkeypatch.setattr(plots, "_SEEN", None)
     reads = []
-    real = plots.read_case
-    monkeypatch.setattr(plots, "read_case", lambda path, **options: reads.append(Path(path).parent.name)
+    real = storage._read_case
+    monkeypatch.setattr(storage, "_read_case", lambda path, **options: reads.append(Path(path).parent.name)
                         or real(path, **options))
     plots.plot_case(saved_run / "one" / "trials.h5", "one", tmp_path, ("max_error",))
     plots.plot_cases_summary(saved_run, ["one", "two"], tmp_path)
-    assert reads == ["one", "one", "two"]  # not a worker: every record read again
+    assert reads == ["one", "one", "two"]  # not remembering: every record read again
     reads.clear()
-    plots.remember_records()
-    plots.plot_case(saved_run / "one" / "trials.h5", "one", tmp_path, ("max_error",))
-    plots.plot_cases_summary(saved_run, ["one", "two"], tmp_path)
-    assert reads == ["one", "two"]  # the case it drew is not read again
+    with storage.records_remembered():
+        plots.plot_case(saved_run / "one" / "trials.h5", "one", tmp_path, ("max_error",))
+        plots.plot_cases_summary(saved_run, ["one", "two"], tmp_path)
+        light = storage.read_case(saved_run / "two" / "trials.h5", signals=False)
+        light["attrs"] = None  # a caller changing what it got changes nothing remembered
+        again = storage.read_case(saved_run / "two" / "trials.h5", signals=False)
+    assert reads == ["one", "two"] and again["attrs"]["case"] == "two"
+    assert storage.read_case(saved_run / "two" / "trials.h5", signals=False)["attrs"]["case"] == "two"
+    assert reads == ["one", "two", "two"]  # the block is over: read again

@@ -22,7 +22,7 @@ from rlc.errors import DivergenceError, RecordError
 from rlc.experiments.build import CaseSetup, build_case, system_file
 from rlc.experiments.rundir import RunFolder, check_output_path
 from rlc.experiments.schema import CaseConfig, ConfigError, ExperimentConfig
-from rlc.experiments.storage import CaseMeta, case_config_of, read_case, write_case
+from rlc.experiments.storage import CaseMeta, case_config_of, read_case, records_remembered, write_case
 from rlc.experiments.summary import case_summary, read_summary, source_revision, utc_now, write_summary
 from rlc.sim.results import RunResult
 from rlc.sim.runner import RunInterrupted, RunStart, simulate
@@ -310,16 +310,17 @@ def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str 
         except KeyboardInterrupt:
             outcome.stopped = True  # what ran is saved; the case in progress is marked by _run_all
         names = [name for name in config.cases if (folder.work / name / "trials.h5").exists()]
-        if not outcome.interrupted and finish is not None:
+        with records_remembered():  # the records are written: the report and the summary read each once
+            if not outcome.interrupted and finish is not None:
+                try:
+                    finish(folder.work, names)
+                except KeyboardInterrupt:
+                    outcome.figures_interrupted = True
             try:
-                finish(folder.work, names)
+                with deferred_interrupts():
+                    _close_run(config, folder, outcome, names, report, started_utc, revision())
             except KeyboardInterrupt:
-                outcome.figures_interrupted = True
-        try:
-            with deferred_interrupts():
-                _close_run(config, folder, outcome, names, report, started_utc, revision())
-        except KeyboardInterrupt:
-            pass  # Ctrl-C while the run's last files were written: they are written; nothing is left to stop
+                pass  # Ctrl-C while the run's last files were written: they are written; nothing is left to stop
     except KeyboardInterrupt:
         folder.discard()
         raise

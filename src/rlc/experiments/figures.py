@@ -101,9 +101,10 @@ def _started() -> None:
 def _warm_up() -> None:
     """Import matplotlib and the plotting module in the worker before the first case lands; the worker serves one
     run, so the summary page reuses what it read of each case."""
-    from rlc.experiments.plots import remember_records
+    import rlc.experiments.plots  # noqa: F401
+    from rlc.experiments.storage import remember_records
 
-    remember_records()
+    remember_records(True)
 
 
 def _finished_by_worker(future: concurrent.futures.Future | None) -> bool:

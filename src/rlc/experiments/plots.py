@@ -288,32 +288,17 @@ DRAW = {"max_error": plot_max_error, "tracking": plot_tracking, "memory": plot_m
 """How each figure is drawn: ``DRAW[kind](case, data, folder)``, a path or None when the case has none."""
 
 
-_SEEN: dict[str, dict] | None = None
-"""What the summary page reads of the records :func:`plot_case` read, by path, in a process that draws the figures
-of one run (:func:`remember_records`); None (read every record) anywhere else."""
-
-
-def remember_records() -> None:
-    """Keep what the summary page needs of each record drawn in this process: for a worker that serves one run,
-    whose records do not change once drawn."""
-    global _SEEN
-    _SEEN = {}
-
-
 def plot_case(record: str | Path, case: str, folder: str | Path, kinds: tuple[str, ...] = FIGURES) -> list[Path]:
     """Draw the figures ``kinds`` of one saved case (its ``trials.h5``) into ``folder``; returns the files."""
     data = read_case(record)
-    if _SEEN is not None:
-        _SEEN[str(Path(record))] = {key: data[key] for key in ("iteration", "metrics", "attrs")}
     drawn = [DRAW[kind](case, data, Path(folder)) for kind in kinds]
     return [path for path in drawn if path is not None]
 
 
 def plot_cases_summary(out_dir: str | Path, case_names: list[str], folder: str | Path) -> Path:
     """The summary page of the saved cases into ``folder``."""
-    records = {case: Path(out_dir) / case / "trials.h5" for case in case_names}
-    seen = _SEEN or {}
-    cases = {case: seen.get(str(path)) or read_case(path, signals=False) for case, path in records.items()}
+    out_dir = Path(out_dir)
+    cases = {case: read_case(out_dir / case / "trials.h5", signals=False) for case in case_names}
     return plot_summary(cases, Path(folder))
 
 

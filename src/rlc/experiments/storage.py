@@ -29,9 +29,11 @@ HDF5 file. The file is assembled in memory and written with one ordinary write, 
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -261,6 +263,30 @@ def hdf5_image(attrs: dict, datasets: dict[str, np.ndarray], metrics: dict[str, 
     return buffer.getvalue()
 
 
+LIGHT = ("iteration", "metrics", "attrs")
+"""What :func:`read_case` returns with ``signals=False``."""
+_REMEMBERED: dict[str, dict[str, object]] = {}
+_REMEMBERING = {"on": False}
+
+
+def remember_records(on: bool) -> None:
+    """While on, :func:`read_case` reads the ``signals=False`` part of each record once: for a process or a stretch
+    of work in which the records do not change (a figure worker, which serves one run; the end of a run, whose
+    records are all written). Turning it off forgets them."""
+    _REMEMBERING["on"] = on
+    _REMEMBERED.clear()
+
+
+@contextlib.contextmanager
+def records_remembered() -> Iterator[None]:
+    """:func:`remember_records` on for the block (off after it)."""
+    remember_records(True)
+    try:
+        yield
+    finally:
+        remember_records(False)
+
+
 def read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:
     """Read ``trials.h5``: every dataset as an array, ``metrics`` as a dict, ``attrs`` as a dict, and the
     per-trial ``time`` (K, N+1) and ``x_desired`` (K, N+1, m n) rebuilt from what is stored once. With
@@ -270,7 +296,23 @@ def read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:
     ------
     RecordError
         If the file is missing, is not an HDF5 file, is truncated or misses what rlc writes, naming the file.
+
+    Notes
+    -----
+    While :func:`remember_records` is on, the ``signals=False`` part of a record read before is not read again.
     """
+    key = str(Path(path))
+    if not _REMEMBERING["on"]:
+        return _read_case(path, signals=signals)
+    if not signals and key in _REMEMBERED:
+        return dict(_REMEMBERED[key])
+    data = _read_case(path, signals=signals)
+    _REMEMBERED[key] = {name: data[name] for name in LIGHT}
+    return data
+
+
+def _read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:
+    """The record itself, read from the file."""
     path = Path(path)
     try:
         with h5py.File(path, "r") as f:
