@@ -4,9 +4,15 @@ Writes into ``benchmarks/results.json``:
 
 * ``run_wall_over_simulate`` — wall time of a warm ``rlc run --out DIR --overwrite`` of the embedded paper
   experiment (a fresh process: imports, checks, simulation, records, default figures, report) over the sum of
-  its cases' simulation times (``run_time_s`` in its ``summary.json``); target ≤ 2. Best of 3 runs, each ratio
-  from one run; ``paper_run_wall_s`` and ``paper_simulate_s`` are that run's numbers.
-* ``run_wall_over_simulate_without_figures`` — the same with ``--figures none`` (what the figures add).
+  its cases' simulation times (``run_time_s`` in its ``summary.json``); target ≤ 2. Best of 5 runs, each ratio
+  from one run; ``run_wall_over_simulate_median`` is the median of the five (this machine's run-to-run spread is
+  ±15 %); ``paper_run_wall_s``, ``paper_simulate_s`` and ``paper_run_overhead_s`` (wall − simulation) are the
+  best run's numbers.
+* ``startup_floor_s`` — what every such run pays before its first case whatever it does: a fresh process that
+  imports what ``rlc run`` imports and loads one compiled kernel from the cache (Numba's first use); best of 5.
+  ``run_overhead_beyond_startup_over_simulate`` is ``(wall − simulation − startup_floor_s) / simulation`` of the
+  best run: what the run adds beyond that floor (checks, records, figures, report) per second simulated.
+* ``run_wall_over_simulate_without_figures`` — the same ratio with ``--figures none`` (what the figures add).
 * ``paper_run_mb`` — the size of the output folder, MB (10⁶ bytes); target ≤ 25.
 * ``cli_version_s``, ``cli_config_show_s`` — wall time of ``rlc --version`` and ``rlc config show`` (best of
   5); target ≤ 0.3 s.
@@ -35,15 +41,31 @@ def wall(command: list[str]) -> float:
     return time.perf_counter() - start
 
 
-def best_ratio(command: list[str], out: Path, repeats: int = 3) -> tuple[float, float, float]:
-    """(wall / simulation, wall, simulation) of the run of ``command`` with the smallest ratio of ``repeats``."""
+def ratios(command: list[str], out: Path, repeats: int = 5) -> list[tuple[float, float, float]]:
+    """(wall / simulation, wall, simulation) of ``repeats`` runs of ``command``, smallest ratio first."""
     runs = []
     for _ in range(repeats):
         elapsed = wall(command)
         summary = json.loads((out / "summary.json").read_text())
         simulated = sum(case["run_time_s"] for case in summary["cases"].values())
         runs.append((elapsed / simulated, elapsed, simulated))
-    return min(runs)
+    return sorted(runs)
+
+
+STARTUP = """
+import os
+from rlc.__main__ import WITHOUT_PYDANTIC_PLUGINS
+from rlc.startup import hold_collection
+os.environ.setdefault(*WITHOUT_PYDANTIC_PLUGINS)
+hold_collection()
+import numpy as np
+import rlc.cli, rlc.experiments.execute, rlc.experiments.figures, rlc.experiments.schema
+from rlc.models.two_link import mass_matrix_entries
+mass_matrix_entries(0.0, np.ones(12))
+os._exit(0)
+"""
+"""The start of any ``rlc run`` as the command starts: its imports and Numba's first use (one kernel loaded from
+the cache), the collector held, and an exit without the interpreter's teardown."""
 
 
 def folder_bytes(folder: Path) -> int:
@@ -56,10 +78,15 @@ def main() -> None:
         out = Path(scratch) / "paper"
         command = [RLC, "run", "--out", str(out), "--overwrite", "--quiet"]
         wall(command)  # warm: the compiled kernels cached, the files in the page cache
-        ratio, elapsed, simulated = best_ratio(command, out)
-        results.update(run_wall_over_simulate=ratio, paper_run_wall_s=elapsed, paper_simulate_s=simulated,
+        runs = ratios(command, out)
+        ratio, elapsed, simulated = runs[0]
+        floor = min(wall([sys.executable, "-c", STARTUP]) for _ in range(5))
+        results.update(run_wall_over_simulate=ratio, run_wall_over_simulate_median=runs[len(runs) // 2][0],
+                       paper_run_wall_s=elapsed, paper_simulate_s=simulated, paper_run_overhead_s=elapsed - simulated,
+                       startup_floor_s=floor,
+                       run_overhead_beyond_startup_over_simulate=(elapsed - simulated - floor) / simulated,
                        paper_run_mb=folder_bytes(out) / 1e6)
-        results["run_wall_over_simulate_without_figures"] = best_ratio([*command, "--figures", "none"], out)[0]
+        results["run_wall_over_simulate_without_figures"] = ratios([*command, "--figures", "none"], out)[0][0]
     results["cli_version_s"] = min(wall([RLC, "--version"]) for _ in range(5))
     results["cli_config_show_s"] = min(wall([RLC, "config", "show"]) for _ in range(5))
     results["load_average_1min"] = os.getloadavg()[0]  # other work on the machine inflates the ratios
@@ -67,7 +94,7 @@ def main() -> None:
     previous = json.loads(path.read_text()) if path.exists() else {}
     write_text(path, json.dumps({**previous, **results}, indent=2) + "\n")
     for key, value in results.items():
-        print(f"{key:26s} {value:.3f}")
+        print(f"{key:42s} {value:.3f}")
 
 
 if __name__ == "__main__":
