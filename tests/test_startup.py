@@ -16,6 +16,7 @@ import pytest
 from PIL import Image
 
 from rlc import startup
+from rlc.errors import FiguresFailed
 
 TINY = 'name = "t"\n[run]\niterations = 2\n[cases.one]\n[cases.two]\nrun.mode = "align"\n'
 
@@ -103,8 +104,10 @@ def test_a_failing_summary_page_is_reported_and_the_case_figures_still_drawn(sav
     from rlc.experiments.figures import _draw_last_case_and_summary
 
     case = (str(saved_run / "two" / "trials.h5"), "two", str(tmp_path), ("max_error",))
-    with pytest.raises(RuntimeError, match="summary page could not be drawn.*missing"):
+    with pytest.raises(FiguresFailed) as raised:
         _draw_last_case_and_summary(case, (str(saved_run), ["one", "missing"], str(tmp_path)))
+    assert len(raised.value.failures) == 1 and raised.value.failures[0].startswith("the summary page: RecordError")
+    assert "missing/trials.h5: no such file" in raised.value.failures[0]
     assert (tmp_path / "two_max_error.png").exists() and not (tmp_path / "summary_max_error.png").exists()
 
 
@@ -165,8 +168,9 @@ def test_remembered_records_are_read_once_and_only_while_remembering(saved_run, 
         plots.plot_case(saved_run / "one" / "trials.h5", "one", tmp_path, ("max_error",))
         plots.plot_cases_summary(saved_run, ["one", "two"], tmp_path)
         light = storage.read_case(saved_run / "two" / "trials.h5", signals=False)
-        light["attrs"] = None  # a caller changing what it got changes nothing remembered
+        light["attrs"]["case"] = "changed"  # a caller changing what it got changes nothing remembered
+        light["metrics"] = None
         again = storage.read_case(saved_run / "two" / "trials.h5", signals=False)
-    assert reads == ["one", "two"] and again["attrs"]["case"] == "two"
+    assert reads == ["one", "two"] and again["attrs"]["case"] == "two" and again["metrics"] is not None
     assert storage.read_case(saved_run / "two" / "trials.h5", signals=False)["attrs"]["case"] == "two"
     assert reads == ["one", "two", "two"]  # the block is over: read again

@@ -7,8 +7,9 @@ saved results; ``rlc compare`` runs the controller comparison; ``rlc sweep CONFI
 --host HOST`` runs RLC on a Franka arm; ``rlc memory export|import`` moves learning memories between simulation
 and an online controller; ``rlc config show`` prints a resolved config,
 ``rlc config check CONFIG`` validates one, ``rlc config schema`` lists every key. Exit status: 0 success, 1 a run
-diverged (its completed iterations are saved) or its results could not be written (the message names the file
-and says what the output folder holds), 2 bad input, 130 interrupted (completed iterations saved).
+diverged (its completed iterations are saved), its results could not be written (the message names the file
+and says what the output folder holds) or a figure could not be drawn (the results are complete; the message
+says which figure and why), 2 bad input, 130 interrupted (completed iterations saved).
 
 Imports are lazy: ``rlc --version`` and ``rlc config ...`` load neither the compiled kernels nor matplotlib.
 """
@@ -58,7 +59,7 @@ def escape(text: str) -> str:
 
     return rich_escape(text)
 
-EXIT_DIVERGED, EXIT_WRITE_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 1, 2, 130
+EXIT_DIVERGED, EXIT_WRITE_FAILED, EXIT_FIGURES_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 1, 1, 2, 130
 FIGURES_HELP = "Figures to draw: 'default' (summary and each case's max error), 'all' (also tracking, memory, " \
                "evaluation) or 'none'."
 
@@ -288,11 +289,17 @@ def _run_experiment(experiment, setups, folder: Path, *, resume, anyway, overwri
     return outcome
 
 
+def _figures_failed(failures: list[str]) -> None:
+    for failure in failures:
+        _warn(f"figure not drawn: {failure}")
+
+
 def _report_outcome(outcome, folder: Path) -> None:
     for message in outcome.messages:
         _say(message)
     _say(f"results in {folder}/")
     _say(f"report:    {folder / 'report.md'}")
+    _figures_failed(outcome.figure_failures)
     if outcome.state:
         _say(outcome.state)
     if outcome.interrupted:
@@ -301,6 +308,8 @@ def _report_outcome(outcome, folder: Path) -> None:
         raise typer.Exit(EXIT_INTERRUPTED)
     if outcome.diverged:
         raise typer.Exit(EXIT_DIVERGED)
+    if outcome.figure_failures:
+        raise typer.Exit(EXIT_FIGURES_FAILED)
 
 
 @app.command()
@@ -425,8 +434,14 @@ def plot(
     _check_figures(figures)
     experiment = _load(directory / "config.toml", []) if (directory / "config.toml").is_file() else None
     release_collection()
+    from rlc.errors import FiguresFailed
+
     try:
         replot(directory, experiment, figures=figures)
+    except FiguresFailed as error:
+        _figures_failed(error.failures)
+        _say(f"report:    {directory / 'report.md'}")
+        raise typer.Exit(EXIT_FIGURES_FAILED) from None
     except _bad_input_errors() as error:
         raise _fail(str(error)) from None
     except OSError as error:

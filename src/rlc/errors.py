@@ -68,3 +68,16 @@ class SlowPathWarning(UserWarning):
 class RecordError(RLCError, ValueError):
     """A saved result (``trials.h5``, ``metrics.csv``, ``summary.json``) that cannot be read: missing, truncated,
     not written by rlc, or inconsistent. ``str(error)`` names the file and what is wrong with it."""
+
+
+class FiguresFailed(Exception):
+    """Some figures could not be drawn; the others are in place and the results they are drawn from are complete
+    (``rlc plot`` draws them again). Not an :class:`RLCError`: it is never the input's fault. ``failures``: one
+    line per figure task, saying what could not be drawn and why."""
+
+    def __init__(self, failures: list[str]) -> None:
+        super().__init__("; ".join(failures))
+        self.failures = list(failures)
+
+    def __reduce__(self):  # raised in a figure worker, re-raised in the run: keep the list
+        return (FiguresFailed, (self.failures,))

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from rlc.atomic import deferred_interrupts, write_text
-from rlc.errors import DivergenceError, RecordError
+from rlc.errors import DivergenceError, FiguresFailed, RecordError
 from rlc.experiments.build import CaseSetup, build_case, system_file
 from rlc.experiments.rundir import RunFolder, check_output_path
 from rlc.experiments.schema import CaseConfig, ConfigError, ExperimentConfig
@@ -57,6 +57,7 @@ class Outcome:
     state: str = ""
     stopped: bool = False
     figures_interrupted: bool = False
+    figure_failures: list[str] = field(default_factory=list)
 
     @property
     def diverged(self) -> bool:
@@ -257,7 +258,11 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
     def finish_run(folder: Path, names: list[str]) -> None:
         if on_phase is not None:
             on_phase(f"drawing {drawer.count(len(names))} figure(s)")
-        drawer.finish(folder, names, progress=progress)
+        try:
+            drawer.finish(folder, names, progress=progress)
+        except FiguresFailed:
+            finish_report(folder, names, config)
+            raise
         finish_report(folder, names, config)
 
     order = list(config.cases)
@@ -316,6 +321,8 @@ def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str 
                     finish(folder.work, names)
                 except KeyboardInterrupt:
                     outcome.figures_interrupted = True
+                except FiguresFailed as error:  # the results stand; the report said which figures are missing
+                    outcome.figure_failures = error.failures
             try:
                 with deferred_interrupts():
                     _close_run(config, folder, outcome, names, report, started_utc, revision())
@@ -418,6 +425,9 @@ def _state_line(out_path: Path, outcome: Outcome, names: list[str], config: Expe
         rest = f"; not started: {', '.join(missing)}" if missing else ""
         return (f"{out_path} holds a complete, resumable record of the iterations finished{rest}: continue with "
                 f"`rlc run <config> --resume {out_path}`")
+    if outcome.figure_failures:
+        return (f"{out_path} holds the complete results, but not every figure: `rlc plot {out_path}` draws them "
+                "again")
     if outcome.figures_interrupted:
         return (f"{out_path} holds the complete results; the figures were interrupted: `rlc plot {out_path}` "
                 "draws them")
@@ -444,14 +454,21 @@ def finish_report(out_dir: Path, case_names: list[str], config: ExperimentConfig
 def finish(out_dir: Path, case_names: list[str], config: ExperimentConfig, *, figures: str = "default",
            workers: int = 0) -> None:
     """Figures and report of the saved cases (what ``rlc plot`` redraws): in this process, or in ``workers``
-    worker processes (see :func:`run_experiment` on the main module)."""
+    worker processes (see :func:`run_experiment` on the main module). Raises :class:`~rlc.errors.FiguresFailed`
+    after the report if some figures could not be drawn."""
     from rlc.experiments.figures import FigureDrawer
 
     drawer = FigureDrawer(figures, parallel=workers > 0, workers=max(workers, 1))
+    failed = None
     try:
         for name in case_names:
             drawer.submit(out_dir, name)
-        drawer.finish(out_dir, case_names)
+        try:
+            drawer.finish(out_dir, case_names)
+        except FiguresFailed as error:  # the report all the same, then say which figures are missing
+            failed = error
     finally:
         drawer.close()
     finish_report(out_dir, case_names, config)
+    if failed is not None:
+        raise failed

@@ -14,16 +14,15 @@ from __future__ import annotations
 import concurrent.futures
 import concurrent.futures.process
 import ctypes
-import ctypes.util
 import multiprocessing
 import os
 import shutil
 import signal
 import sys
-import traceback
 from pathlib import Path
 
 from rlc.atomic import deferred_interrupts
+from rlc.errors import FiguresFailed
 from rlc.experiments.rundir import publish_folder, stage_folder
 
 FIGURES = "figures"
@@ -52,6 +51,16 @@ def _draw_summary(out_dir: str, names: list[str], folder: str) -> str:
     return str(plot_cases_summary(out_dir, names, folder))
 
 
+def _failure(task: str, error: BaseException) -> str:
+    """One line: what could not be drawn and why."""
+    text = str(error).splitlines()[0] if str(error) else ""
+    return f"{task}: {type(error).__name__}" + (f": {text}" if text else "")
+
+
+def _task_name(function, arguments) -> str:
+    return "the summary page" if function is _draw_summary else f"the figures of {arguments[1]}"
+
+
 def _draw_last_case_and_summary(case_arguments: tuple, summary_arguments: tuple) -> list[str]:
     """The last case's figures here and the summary page in a forked child, at the same time (the worker runs no
     other thread, so it forks safely; the child dies with it). Where ``fork`` is missing, one after the other."""
@@ -67,20 +76,24 @@ def _draw_last_case_and_summary(case_arguments: tuple, summary_arguments: tuple)
             _die_with(parent)
             _draw_summary(*summary_arguments)
             status = 0
-        except BaseException:  # noqa: BLE001 - the parent reports it
-            os.write(writer, traceback.format_exc()[-4000:].encode("utf-8", "replace"))
+        except BaseException as error:  # noqa: BLE001 - the parent reports it
+            os.write(writer, _failure("the summary page", error)[:4000].encode("utf-8", "replace"))
         finally:
             os._exit(status)
     os.close(writer)
+    failures, drawn = [], []
     try:
         drawn = _draw_case(*case_arguments)
+    except Exception as error:  # noqa: BLE001 - said with the summary's, below
+        failures.append(_failure(f"the figures of {case_arguments[1]}", error))
     finally:
         with os.fdopen(reader, "rb") as stream:
-            failure = stream.read().decode("utf-8", "replace").strip()
+            told = stream.read().decode("utf-8", "replace").strip()
         _, status = os.waitpid(child, 0)
-    if status != 0:  # the error's last line first, then the child's traceback
-        reason = failure.splitlines()[-1] if failure else f"the process ended with wait status {status}"
-        raise RuntimeError(f"the summary page could not be drawn: {reason}" + (f"\n{failure}" if failure else ""))
+    if status != 0:
+        failures.append(told or f"the summary page: its process ended with wait status {status}")
+    if failures:
+        raise FiguresFailed(failures)
     return drawn
 
 
@@ -88,8 +101,7 @@ def _die_with(parent: int) -> None:
     """Have the kernel kill this process when its parent dies (Linux): a stopped worker leaves no child that
     still writes into a figures folder being removed."""
     if sys.platform.startswith("linux"):
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG; the process's own symbols hold libc's
     if os.getppid() != parent:  # the parent died before the request took effect
         os._exit(1)
 
@@ -196,7 +208,14 @@ class FigureDrawer:
     def finish(self, parent: Path, names: list[str], *, progress=None) -> None:
         """Draw what is missing, wait for the worker, draw the summary, and put ``figures/`` in place. What the
         worker could not draw (it could not start, say) is drawn in this process. ``progress(FIGURES, done,
-        total, nan)`` is told as the cases' figures and the summary are done."""
+        total, nan)`` is told as the cases' figures and the summary are done.
+
+        Raises
+        ------
+        FiguresFailed
+            After putting the others in place, if some figures could not be drawn (a bug in a figure: the results
+            they are drawn from are complete, and ``rlc plot`` draws them again).
+        """
         if self.which == "none":
             return
         folder = self._folder(parent)
@@ -207,10 +226,18 @@ class FigureDrawer:
             summary = (str(parent), list(names), str(folder))
             self._futures.append((_draw_summary, summary, self._submit(_draw_summary, summary)))
         total = len(self._futures)
+        failures, said = [], set()  # said: the futures whose failures are told (a pair shares one)
         for done, (function, arguments, future) in enumerate(self._futures, start=1):
-            if not _finished_by_worker(future):
-                self._parallel = False
-                function(*arguments)
+            try:
+                if not _finished_by_worker(future):
+                    self._parallel = False
+                    function(*arguments)
+            except FiguresFailed as error:
+                if id(future) not in said:
+                    failures += error.failures
+                    said.add(id(future))
+            except Exception as error:  # noqa: BLE001 - a figure is derived: the others and the results stand
+                failures.append(_failure(_task_name(function, arguments), error))
             if progress is not None:
                 progress(FIGURES, done, total, float("nan"))
         with deferred_interrupts():
@@ -218,6 +245,8 @@ class FigureDrawer:
         self._staging = None
         self._futures = []
         self._summarised = None
+        if failures:
+            raise FiguresFailed(failures)
 
     def close(self) -> None:
         """Stop the worker (cancelling what it has not drawn) and remove an unpublished figures folder."""

@@ -305,10 +305,15 @@ def read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:
     if not _REMEMBERING["on"]:
         return _read_case(path, signals=signals)
     if not signals and key in _REMEMBERED:
-        return dict(_REMEMBERED[key])
+        return _copied(_REMEMBERED[key])
     data = _read_case(path, signals=signals)
-    _REMEMBERED[key] = {name: data[name] for name in LIGHT}
+    _REMEMBERED[key] = _copied({name: data[name] for name in LIGHT})
     return data
+
+
+def _copied(light: dict[str, object]) -> dict[str, object]:
+    """A copy of a record's ``signals=False`` part whose dictionaries a caller may change (the arrays are shared)."""
+    return {name: dict(value) if isinstance(value, dict) else value for name, value in light.items()}
 
 
 def _read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:

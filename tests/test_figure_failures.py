@@ -1,0 +1,86 @@
+"""A figure that cannot be drawn costs the figure, not the run: the results, the report and the other figures are
+put in place, the failure is named with its reason, and the command exits 1 saying that ``rlc plot`` draws them
+again — whether the figure was drawn in this process, in the figure worker, or beside the summary page."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from rlc.cli import app
+from rlc.errors import FiguresFailed
+from rlc.experiments.execute import run_experiment
+from rlc.experiments.schema import load
+
+CONFIG = 'name = "f"\n[run]\niterations = 2\n[cases.one]\n[cases.two]\nrun.mode = "align"\n'
+
+
+def _config(tmp_path: Path) -> Path:
+    path = tmp_path / "f.toml"
+    path.write_text(CONFIG)
+    return path
+
+
+def test_a_failing_figure_in_this_process_leaves_the_run_complete(tmp_path, monkeypatch):
+    from rlc.experiments import plots
+
+    real = plots.DRAW["max_error"]
+
+    def broken_for_one(case, data, folder):
+        if case == "one":
+            raise ValueError("a plotting bug\nsecond line")
+        return real(case, data, folder)
+
+    monkeypatch.setitem(plots.DRAW, "max_error", broken_for_one)
+    out = tmp_path / "out"
+    outcome = run_experiment(load(_config(tmp_path)), out)
+    assert outcome.figure_failures == ["the figures of one: ValueError: a plotting bug"]
+    assert "not every figure" in outcome.state and "rlc plot" in outcome.state
+    assert json.loads((out / "summary.json").read_text())["status"] == "complete"
+    assert (out / "report.md").exists() and (out / "one" / "trials.h5").exists()
+    figures = sorted(path.name for path in (out / "figures").iterdir())
+    assert figures == ["summary_max_error.png", "two_max_error.png"]
+
+
+def test_a_failing_figure_in_the_worker_is_named_and_the_others_published(tmp_path):
+    from rlc.experiments.figures import FigureDrawer
+
+    out = tmp_path / "out"
+    run_experiment(load(_config(tmp_path)), out, figures="none")
+    drawer = FigureDrawer("default", parallel=True)
+    try:
+        drawer.submit(out, "one")
+        drawer.submit(out, "ghost")  # no such record: the worker's drawing fails
+        with pytest.raises(FiguresFailed) as raised:
+            drawer.finish(out, ["one", "two"])
+    finally:
+        drawer.close()
+    assert len(raised.value.failures) == 1
+    assert raised.value.failures[0].startswith("the figures of ghost: RecordError: ")
+    assert "ghost/trials.h5: no such file" in raised.value.failures[0]
+    assert sorted(path.name for path in (out / "figures").iterdir()) == ["one_max_error.png",
+                                                                          "summary_max_error.png"]
+
+
+def test_the_command_names_the_missing_figures_and_exits_1(tmp_path, monkeypatch):
+    from rlc.experiments.figures import FigureDrawer
+
+    real = FigureDrawer.finish
+
+    def finish(self, parent, names, **options):
+        real(self, parent, names, **options)
+        raise FiguresFailed(["the figures of one: ValueError: a plotting bug"])
+
+    monkeypatch.setattr(FigureDrawer, "finish", finish)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["run", str(_config(tmp_path)), "--out", str(out), "--quiet"])
+    text = " ".join(result.output.split())
+    assert result.exit_code == 1, result.output
+    assert "figure not drawn: the figures of one: ValueError: a plotting bug" in text
+    assert f"`rlc plot {out}` draws them again" in text
+    assert json.loads((out / "summary.json").read_text())["status"] == "complete"
+    plotted = CliRunner().invoke(app, ["plot", str(out), "--figures", "default"])
+    assert plotted.exit_code == 1 and "figure not drawn: the figures of one" in " ".join(plotted.output.split())
