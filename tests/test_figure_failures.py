@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
+from processes import alive
 from typer.testing import CliRunner
 
 from rlc.cli import app
@@ -84,3 +85,68 @@ def test_the_command_names_the_missing_figures_and_exits_1(tmp_path, monkeypatch
     assert json.loads((out / "summary.json").read_text())["status"] == "complete"
     plotted = CliRunner().invoke(app, ["plot", str(out), "--figures", "default"])
     assert plotted.exit_code == 1 and "figure not drawn: the figures of one" in " ".join(plotted.output.split())
+
+
+def test_a_failing_summary_page_leaves_no_link_to_it_in_the_report(tmp_path, monkeypatch):
+    from rlc.experiments import plots
+
+    def broken(cases, folder):
+        raise RuntimeError("no page today")
+
+    monkeypatch.setattr(plots, "plot_summary", broken)
+    out = tmp_path / "out"
+    outcome = run_experiment(load(_config(tmp_path)), out)
+    assert outcome.figure_failures == ["the summary page: RuntimeError: no page today"]
+    report = (out / "report.md").read_text()
+    assert "summary_max_error" not in report and "figures/one_max_error.png" in report
+
+
+def test_ctrl_c_while_figures_are_drawn_leaves_no_unfinished_figures_in_a_replaced_run(tmp_path, monkeypatch):
+    from rlc.experiments.figures import FigureDrawer
+
+    config, out = load(_config(tmp_path)), tmp_path / "out"
+    run_experiment(config, out, figures="none")
+
+    def interrupted(self, parent, names, **options):
+        (self._folder(parent) / "half.png").write_bytes(b"")  # figures under way when Ctrl-C comes
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(FigureDrawer, "finish", interrupted)
+    outcome = run_experiment(config, out, overwrite=True)
+    assert outcome.figures_interrupted
+    assert json.loads((out / "summary.json").read_text())["status"] == "complete"
+    assert [path.name for path in out.iterdir() if path.name.startswith(".")] == []
+
+
+ORPHANED_WORKER = """
+import os, sys, time
+from rlc.experiments.figures import FigureDrawer
+drawer = FigureDrawer("default", parallel=True)
+drawer.start()
+pool = drawer._pool
+pool.submit(os.getpid).result(timeout=120)  # the worker is up (its initializer ran)
+open({pid_file!r}, "w").write(" ".join(str(pid) for pid in pool._processes))
+time.sleep(120)
+"""
+
+
+def test_a_run_killed_outright_leaves_no_figure_worker_behind(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    pid_file = tmp_path / "workers"
+    run = subprocess.Popen([sys.executable, "-c", ORPHANED_WORKER.format(pid_file=str(pid_file))])
+    try:
+        deadline = time.monotonic() + 120
+        while not pid_file.exists() or not pid_file.read_text():
+            assert time.monotonic() < deadline and run.poll() is None, "the figure worker never started"
+            time.sleep(0.05)
+        workers = [int(pid) for pid in pid_file.read_text().split()]
+    finally:
+        run.kill()
+        run.wait(timeout=30)
+    deadline = time.monotonic() + 10
+    while any(alive(pid) for pid in workers):
+        assert time.monotonic() < deadline, f"figure workers {workers} outlived the killed run"
+        time.sleep(0.05)

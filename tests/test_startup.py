@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from processes import alive
 
 from rlc import startup
 from rlc.errors import FiguresFailed
@@ -136,21 +137,9 @@ def test_the_forked_summary_process_dies_with_its_worker(tmp_path):
         worker.kill()
         worker.wait(timeout=30)
     deadline = time.monotonic() + 10
-    while _alive(child):
+    while alive(child):
         assert time.monotonic() < deadline, f"the forked summary process {child} outlived its worker"
         time.sleep(0.05)
-
-
-def _alive(pid: int) -> bool:
-    """Whether ``pid`` runs (a zombie, dead but not yet reaped by init, counts as gone)."""
-    try:
-        with open(f"/proc/{pid}/stat") as stat:
-            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-    except OSError:
-        os.kill(pid, 0)
-        return True
 
 
 def test_remembered_records_are_read_once_and_only_while_remembering(saved_run, tmp_path, monkeypatch):
@@ -174,3 +163,46 @@ def test_remembered_records_are_read_once_and_only_while_remembering(saved_run, 
     assert reads == ["one", "two"] and again["attrs"]["case"] == "two" and again["metrics"] is not None
     assert storage.read_case(saved_run / "two" / "trials.h5", signals=False)["attrs"]["case"] == "two"
     assert reads == ["one", "two", "two"]  # the block is over: read again
+
+
+def test_a_summary_process_killed_before_it_could_tell_is_replaced_by_drawing_the_page_in_the_worker(
+        saved_run, tmp_path, monkeypatch):
+    import signal
+
+    from rlc.experiments import figures
+
+    worker, real = os.getpid(), figures._draw_summary
+
+    def killed_in_the_child(*arguments):
+        if os.getpid() != worker:
+            os.kill(os.getpid(), signal.SIGKILL)  # the out-of-memory killer, say
+        return real(*arguments)
+
+    monkeypatch.setattr(figures, "_draw_summary", killed_in_the_child)
+    case = (str(saved_run / "two" / "trials.h5"), "two", str(tmp_path), ("max_error",))
+    figures._draw_last_case_and_summary(case, (str(saved_run), ["one", "two"], str(tmp_path)))
+    assert (tmp_path / "summary_max_error.png").exists() and (tmp_path / "two_max_error.png").exists()
+
+
+def test_remembered_records_are_copies_and_a_replaced_record_is_read_anew(saved_run, tmp_path):
+    import shutil
+
+    from rlc.experiments import storage
+
+    record = tmp_path / "one" / "trials.h5"
+    record.parent.mkdir()
+    shutil.copyfile(saved_run / "one" / "trials.h5", record)
+    with storage.records_remembered():
+        first = storage.read_case(record, signals=False)
+        first["metrics"]["max_abs_e"][0, 0] = 123.0
+        first["attrs"]["input_units"].append("X")
+        again = storage.read_case(record, signals=False)
+        assert again["metrics"]["max_abs_e"][0, 0] != 123.0 and "X" not in again["attrs"]["input_units"]
+        replacement = tmp_path / "other.h5"
+        shutil.copyfile(saved_run / "two" / "trials.h5", replacement)
+        os.replace(replacement, record)  # rlc replaces records whole: a new file
+        assert storage.read_case(record, signals=False)["attrs"]["case"] == "two"
+        with storage.records_remembered():  # nested: the outer block keeps remembering
+            pass
+        assert storage._REMEMBERING["on"]
+    assert not storage._REMEMBERING["on"]

@@ -23,7 +23,8 @@ the sweep workers inherit the setting."""
 WITHOUT_PYDANTIC_PLUGINS = ("PYDANTIC_DISABLE_PLUGINS", "__all__")
 """Set unless the user set it: pydantic looks for plugins (observability hooks on validation, which rlc's configs
 do not use) in every installed package's entry points the first time it builds a validator — 0.02–0.04 s of
-every command that reads a config."""
+every command that reads a config. Like the BLAS setting, the processes the command starts (figure and sweep
+workers) inherit it."""
 
 
 def main() -> None:

@@ -36,14 +36,17 @@ def folder_mode() -> int:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike[str], *, create_folder: bool = True) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success rename it onto ``path``, else delete it.
 
     Use it for writers that need a file name (h5py, matplotlib): ``with atomic_path(p) as tmp: save(tmp)``.
-    The file gets the mode the umask allows (``0o666 & ~umask``).
+    The file gets the mode the umask allows (``0o666 & ~umask``). The folder is created if missing, unless
+    ``create_folder`` is False (then a missing folder is a ``FileNotFoundError``: for files written into a
+    temporary folder that its owner may have removed, which must stay removed).
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
+    if create_folder:
+        target.parent.mkdir(parents=True, exist_ok=True)
     handle, name = tempfile.mkstemp(prefix=f".{target.name[:200]}.", suffix=".tmp", dir=target.parent)
     os.close(handle)
     temporary = Path(name)

@@ -6,7 +6,9 @@ process. With the collector on, Python scans them again and again while they are
 collections of ~40 ms among them). The command's entry point holds the collector (:func:`hold_collection`);
 each long command releases it once its modules are imported and Numba is up (:func:`release_collection`),
 moving everything that exists then to the collector's permanent generation (``gc.freeze``), so later
-collections scan only the objects of the work itself — shorter pauses in a long run or a robot's loop too.
+collections scan only the objects of the work itself — shorter pauses in a long run or a robot's loop too. The
+price: the start-up's own garbage (for the paper experiment some 1,700 objects, ~0.4 MB) is frozen with the rest
+and kept for the life of the process; collecting it first would cost the 50 ms this saves.
 
 A process that did not start through the entry point (a test, a notebook) is never touched.
 """

@@ -263,6 +263,9 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
         except FiguresFailed:
             finish_report(folder, names, config)
             raise
+        except KeyboardInterrupt:  # stop the worker and drop its unfinished figures before the run is put in place
+            drawer.close()
+            raise
         finish_report(folder, names, config)
 
     order = list(config.cases)
@@ -321,7 +324,7 @@ def run_cases(config: ExperimentConfig, out_dir: str | Path, *, resume_dir: str 
                     finish(folder.work, names)
                 except KeyboardInterrupt:
                     outcome.figures_interrupted = True
-                except FiguresFailed as error:  # the results stand; the report said which figures are missing
+                except FiguresFailed as error:  # the results and the report stand; the command names the figures
                     outcome.figure_failures = error.failures
             try:
                 with deferred_interrupts():

@@ -63,7 +63,8 @@ def _task_name(function, arguments) -> str:
 
 def _draw_last_case_and_summary(case_arguments: tuple, summary_arguments: tuple) -> list[str]:
     """The last case's figures here and the summary page in a forked child, at the same time (the worker runs no
-    other thread, so it forks safely; the child dies with it). Where ``fork`` is missing, one after the other."""
+    other Python thread, so it forks safely; the child dies with it). Where ``fork`` is missing, one after the
+    other; a child that died without saying why (killed) is replaced by drawing the page here."""
     if not hasattr(os, "fork"):
         return [*_draw_case(*case_arguments), _draw_summary(*summary_arguments)]
     reader, writer = os.pipe()
@@ -90,16 +91,21 @@ def _draw_last_case_and_summary(case_arguments: tuple, summary_arguments: tuple)
         with os.fdopen(reader, "rb") as stream:
             told = stream.read().decode("utf-8", "replace").strip()
         _, status = os.waitpid(child, 0)
-    if status != 0:
-        failures.append(told or f"the summary page: its process ended with wait status {status}")
+    if status != 0 and told:
+        failures.append(told)
+    elif status != 0:  # killed (out of memory, say) before it could tell: draw the page here
+        try:
+            _draw_summary(*summary_arguments)
+        except Exception as error:  # noqa: BLE001 - said below
+            failures.append(_failure("the summary page", error))
     if failures:
         raise FiguresFailed(failures)
     return drawn
 
 
 def _die_with(parent: int) -> None:
-    """Have the kernel kill this process when its parent dies (Linux): a stopped worker leaves no child that
-    still writes into a figures folder being removed."""
+    """Have the kernel kill this process when its parent dies (Linux): a run killed outright leaves no worker
+    waiting for work forever, and a stopped worker no child that still draws into a removed figures folder."""
     if sys.platform.startswith("linux"):
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG; the process's own symbols hold libc's
     if os.getppid() != parent:  # the parent died before the request took effect
@@ -110,9 +116,11 @@ def _started() -> None:
     """A task that does nothing: submitted to start a worker."""
 
 
-def _warm_up() -> None:
-    """Import matplotlib and the plotting module in the worker before the first case lands; the worker serves one
-    run, so the summary page reuses what it read of each case."""
+def _warm_up(run: int) -> None:
+    """In a new worker: die with the run's process ``run`` (its pool starts workers from the thread that submits,
+    the run's main thread), import matplotlib and the plotting module before the first case lands, and, as the
+    worker serves one run, let the summary page reuse what it read of each case."""
+    _die_with(run)
     import rlc.experiments.plots  # noqa: F401
     from rlc.experiments.storage import remember_records
 
@@ -161,7 +169,7 @@ class FigureDrawer:
             try:
                 self._pool = concurrent.futures.ProcessPoolExecutor(
                     max_workers=self._workers, mp_context=multiprocessing.get_context(_START_METHOD),
-                    initializer=_warm_up)
+                    initializer=_warm_up, initargs=(os.getpid(),))
                 for _ in range(self._workers):  # start every worker now (they start on demand otherwise)
                     self._pool.submit(_started)
             finally:

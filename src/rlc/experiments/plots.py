@@ -28,7 +28,7 @@ PAPER_FIGURES = {"reset": "Figures 1–2", "repetitive": "Figures 3–4"}
 def _save(figure: plt.Figure, path: Path, *, laid_out: bool = False) -> Path:
     """Write ``figure`` as PNG (atomically) and close it; a figure ``laid_out`` by hand is drawn once, any other
     is cropped to its contents (which costs a second drawing)."""
-    with atomic_path(path) as temporary:
+    with atomic_path(path, create_folder=False) as temporary:  # a removed staging folder stays removed
         figure.savefig(temporary, dpi=110, format="png", **({} if laid_out else {"bbox_inches": "tight"}))
     plt.close(figure)
     return path
@@ -118,7 +118,7 @@ class MaxErrorPage:
         label = PAPER_FIGURES.get(attrs["mode"], "")
         self.title.set_text(f"{case}: maximum tracking error ({attrs['mode']} mode)"
                             f"{' — cf. paper ' + label if label else ''}")
-        with atomic_path(path) as temporary:
+        with atomic_path(path, create_folder=False) as temporary:
             self.figure.savefig(temporary, dpi=110, format="png")
         return path
 

@@ -94,7 +94,9 @@ def write_report(out_dir: str | Path, case_names: list[str], *, title: str, desc
             text += (", inequality (19) (eq. 27 for a normal-form system) held in every iteration" if violated.size == 0 else
                      f", inequality (19) (eq. 27 for a normal-form system) first violated at iteration {int(m['iteration'][violated[0]])}")
         lines.append(text + ".")
-    lines += ["", "## Figures", "", "![all cases](figures/summary_max_error.png)", ""]
+    lines += ["", "## Figures", ""]
+    if (out_dir / "figures" / "summary_max_error.png").exists():
+        lines += ["![all cases](figures/summary_max_error.png)", ""]
     for case in loaded:
         for suffix, caption in (("max_error", "max tracking error per channel"), ("tracking", "tracking and input"),
                                 ("memory", "learned memory against true γ"),

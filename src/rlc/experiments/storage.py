@@ -30,9 +30,11 @@ HDF5 file. The file is assembled in memory and written with one ordinary write, 
 from __future__ import annotations
 
 import contextlib
+import copy
 import csv
 import io
 import json
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -265,26 +267,30 @@ def hdf5_image(attrs: dict, datasets: dict[str, np.ndarray], metrics: dict[str, 
 
 LIGHT = ("iteration", "metrics", "attrs")
 """What :func:`read_case` returns with ``signals=False``."""
-_REMEMBERED: dict[str, dict[str, object]] = {}
+_REMEMBERED: dict[tuple, dict[str, object]] = {}
 _REMEMBERING = {"on": False}
 
 
 def remember_records(on: bool) -> None:
     """While on, :func:`read_case` reads the ``signals=False`` part of each record once: for a process or a stretch
-    of work in which the records do not change (a figure worker, which serves one run; the end of a run, whose
-    records are all written). Turning it off forgets them."""
+    of work that reads the same records again (a figure worker, which serves one run; the end of a run, whose
+    records are all written). A record is known by its path and its file's identity (inode, size, modification
+    time), so one replaced or changed since is read anew. Turning it off forgets them."""
     _REMEMBERING["on"] = on
     _REMEMBERED.clear()
 
 
 @contextlib.contextmanager
 def records_remembered() -> Iterator[None]:
-    """:func:`remember_records` on for the block (off after it)."""
-    remember_records(True)
+    """:func:`remember_records` on for the block, and as it was after it."""
+    already = _REMEMBERING["on"]
+    if not already:
+        remember_records(True)
     try:
         yield
     finally:
-        remember_records(False)
+        if not already:
+            remember_records(False)
 
 
 def read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:
@@ -299,21 +305,21 @@ def read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:
 
     Notes
     -----
-    While :func:`remember_records` is on, the ``signals=False`` part of a record read before is not read again.
+    While :func:`remember_records` is on, the ``signals=False`` part of a record read before is not read again
+    (a copy is returned: changing it changes nothing remembered).
     """
-    key = str(Path(path))
     if not _REMEMBERING["on"]:
         return _read_case(path, signals=signals)
+    try:
+        found = os.stat(path)
+    except OSError:
+        return _read_case(path, signals=signals)  # says what is wrong with the path
+    key = (str(Path(path)), found.st_ino, found.st_size, found.st_mtime_ns)
     if not signals and key in _REMEMBERED:
-        return _copied(_REMEMBERED[key])
+        return copy.deepcopy(_REMEMBERED[key])
     data = _read_case(path, signals=signals)
-    _REMEMBERED[key] = _copied({name: data[name] for name in LIGHT})
+    _REMEMBERED[key] = copy.deepcopy({name: data[name] for name in LIGHT})
     return data
-
-
-def _copied(light: dict[str, object]) -> dict[str, object]:
-    """A copy of a record's ``signals=False`` part whose dictionaries a caller may change (the arrays are shared)."""
-    return {name: dict(value) if isinstance(value, dict) else value for name, value in light.items()}
 
 
 def _read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:
