@@ -327,14 +327,12 @@ def _read_case(path: str | Path, *, signals: bool = True) -> dict[str, object]:
     path = Path(path)
     try:
         with h5py.File(path, "r") as f:
-            names = [name for name in f if isinstance(f[name], h5py.Dataset)]
-            if not signals:
-                names = [name for name in names if name == "iteration"]
-            out: dict[str, object] = {name: f[name][()] for name in names}
+            present = set(f)
+            names = present if signals else present & {"iteration"}  # opening each object costs: only these
+            out: dict[str, object] = {name: f[name][()] for name in names if isinstance(f[name], h5py.Dataset)}
             metrics = f.get("metrics")
             out["metrics"] = {name: metrics[name][()] for name in metrics} if isinstance(metrics, h5py.Group) else None
             out["attrs"] = {key: _attribute(value) for key, value in f.attrs.items()}
-            present = set(f)
     except FileNotFoundError:
         raise RecordError(f"{path}: no such file") from None
     except IsADirectoryError:
