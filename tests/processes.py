@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 
 def alive(pid: int) -> bool:
@@ -15,3 +19,24 @@ def alive(pid: int) -> bool:
     except OSError:
         os.kill(pid, 0)
         return True
+
+
+def survivors_of_a_kill(script: str, pid_file: Path, *, starting: str, start_timeout: float = 120.0,
+                        death_timeout: float = 10.0) -> list[int]:
+    """Run ``script`` (``python -c``), wait until it has written into ``pid_file`` the PIDs of the processes it
+    started (``starting`` says what they are, for the failure message), SIGKILL it, and return those of them still
+    alive ``death_timeout`` seconds later."""
+    process = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        deadline = time.monotonic() + start_timeout
+        while not pid_file.exists() or not pid_file.read_text():
+            assert time.monotonic() < deadline and process.poll() is None, f"{starting} never started"
+            time.sleep(0.05)
+        pids = [int(pid) for pid in pid_file.read_text().split()]
+    finally:
+        process.kill()
+        process.wait(timeout=30)
+    deadline = time.monotonic() + death_timeout
+    while any(alive(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return [pid for pid in pids if alive(pid)]

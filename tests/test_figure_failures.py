@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
-from processes import alive
+from processes import survivors_of_a_kill
 from typer.testing import CliRunner
 
 from rlc.cli import app
@@ -131,22 +131,6 @@ time.sleep(120)
 
 
 def test_a_run_killed_outright_leaves_no_figure_worker_behind(tmp_path):
-    import subprocess
-    import sys
-    import time
-
     pid_file = tmp_path / "workers"
-    run = subprocess.Popen([sys.executable, "-c", ORPHANED_WORKER.format(pid_file=str(pid_file))])
-    try:
-        deadline = time.monotonic() + 120
-        while not pid_file.exists() or not pid_file.read_text():
-            assert time.monotonic() < deadline and run.poll() is None, "the figure worker never started"
-            time.sleep(0.05)
-        workers = [int(pid) for pid in pid_file.read_text().split()]
-    finally:
-        run.kill()
-        run.wait(timeout=30)
-    deadline = time.monotonic() + 10
-    while any(alive(pid) for pid in workers):
-        assert time.monotonic() < deadline, f"figure workers {workers} outlived the killed run"
-        time.sleep(0.05)
+    script = ORPHANED_WORKER.format(pid_file=str(pid_file))
+    assert survivors_of_a_kill(script, pid_file, starting="the figure worker") == []

@@ -8,13 +8,12 @@ import gc
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
-from processes import alive
+from processes import survivors_of_a_kill
 
 from rlc import startup
 from rlc.errors import FiguresFailed
@@ -126,20 +125,8 @@ figures._draw_last_case_and_summary((), ((), (), ()))
 
 def test_the_forked_summary_process_dies_with_its_worker(tmp_path):
     pid_file = tmp_path / "child.pid"
-    worker = subprocess.Popen([sys.executable, "-c", ORPHAN.format(pid_file=str(pid_file))])
-    try:
-        deadline = time.monotonic() + 60
-        while not pid_file.exists() or not pid_file.read_text():
-            assert time.monotonic() < deadline and worker.poll() is None, "the summary process never started"
-            time.sleep(0.05)
-        child = int(pid_file.read_text())
-    finally:
-        worker.kill()
-        worker.wait(timeout=30)
-    deadline = time.monotonic() + 10
-    while alive(child):
-        assert time.monotonic() < deadline, f"the forked summary process {child} outlived its worker"
-        time.sleep(0.05)
+    script = ORPHAN.format(pid_file=str(pid_file))
+    assert survivors_of_a_kill(script, pid_file, starting="the summary process") == []
 
 
 def test_remembered_records_are_read_once_and_only_while_remembering(saved_run, tmp_path, monkeypatch):
