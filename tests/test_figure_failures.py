@@ -134,3 +134,21 @@ def test_a_run_killed_outright_leaves_no_figure_worker_behind(tmp_path):
     pid_file = tmp_path / "workers"
     script = ORPHANED_WORKER.format(pid_file=str(pid_file))
     assert survivors_of_a_kill(script, pid_file, starting="the figure worker") == []
+
+
+def test_a_failing_comparison_figure_leaves_the_table_and_the_report(tmp_path, monkeypatch):
+    from rlc.experiments import compare
+
+    def broken(rows, comparison, path):
+        raise ValueError("no comparison today")
+
+    monkeypatch.setattr(compare, "plot_comparison", broken)
+    config = tmp_path / "c.toml"
+    config.write_text('name = "c"\n[run]\niterations = 2\n[scenarios.nominal]\n[controllers.ilc]\nkind = "ilc"\n')
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["compare", str(config), "--out", str(out), "--quiet", "--workers", "0"])
+    text = " ".join(result.output.split())
+    assert result.exit_code == 1, result.output
+    assert "figure not drawn: the comparison figure: ValueError: no comparison today" in text
+    assert (out / "comparison.csv").exists() and "comparison.png" not in (out / "report.md").read_text()
+    assert json.loads((out / "summary.json").read_text())["status"] == "complete"

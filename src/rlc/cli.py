@@ -355,11 +355,14 @@ def compare(
             _warn(next(message for message in outcome.messages if message.startswith(f"{name}: ")))
     _say(f"comparison in {folder / 'comparison.csv'}")
     _say(f"report:       {folder / 'report.md'}")
+    _figures_failed(outcome.figure_failures)
     if outcome.state:
         _say(outcome.state)
     if outcome.interrupted:
         _interrupted("interrupted (Ctrl-C): the cases completed before it are saved")
         raise typer.Exit(EXIT_INTERRUPTED)
+    if outcome.figure_failures:
+        raise typer.Exit(EXIT_FIGURES_FAILED)
 
 
 def _warn(message: str) -> None:

@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rlc.atomic import atomic_path, write_text  # noqa: E402
+from rlc.errors import FiguresFailed  # noqa: E402
 from rlc.experiments.schema import (  # noqa: E402
     SECTIONS, ConfigError, ExperimentConfig, apply_overrides, base_overrides, read_toml, resolve,
 )
@@ -266,21 +267,36 @@ def saved_comparison(out_dir: str | Path, config: ExperimentConfig) -> Compariso
 
 
 def write_comparison(out_dir: str | Path, comparison: Comparison) -> Path:
-    """``comparison.csv``, ``comparison.json``, ``figures/comparison.png`` and ``report.md`` from the saved cases."""
+    """``comparison.csv``, ``comparison.json``, ``figures/comparison.png`` and ``report.md`` from the saved cases.
+
+    Raises
+    ------
+    FiguresFailed
+        After writing the rest, if the figure could not be drawn (the table and the report stand).
+    """
     out_dir = Path(out_dir)
     write_text(out_dir / "comparison.json", json.dumps(
         {"scenarios": list(comparison.scenarios), "controllers": list(comparison.controllers)}, indent=2) + "\n")
     rows = summarise(out_dir, comparison)
     write_text(out_dir / "comparison.csv", table_csv(rows))
     (out_dir / "figures").mkdir(parents=True, exist_ok=True)
-    plot_comparison(rows, comparison, out_dir / "figures" / "comparison.png")
+    figure = out_dir / "figures" / "comparison.png"
+    failure = None
+    try:
+        plot_comparison(rows, comparison, figure)
+    except Exception as error:  # noqa: BLE001 - a figure is derived: the table and the report stand
+        failure = f"the comparison figure: {type(error).__name__}" + (f": {str(error).splitlines()[0]}"
+                                                                       if str(error) else "")
     config = comparison.config
     lines = [f"# rlc comparison: {config.name}", "", config.description, "",
              "Final values are those of the last iteration; max |u| over the whole run; chattering is the total "
              "variation of the applied input per second in the last iteration.", "",
              table_markdown(rows), "", "## The claims, measured", ""]
     lines += [f"- {claim}" for claim in claims(rows)]
-    lines += ["", "## Error against iteration", "", "![comparison](figures/comparison.png)", ""]
+    if figure.exists():
+        lines += ["", "## Error against iteration", "", "![comparison](figures/comparison.png)", ""]
     path = out_dir / "report.md"
     write_text(path, "\n".join(lines) + "\n")
+    if failure is not None:
+        raise FiguresFailed([failure])
     return path
