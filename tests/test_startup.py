@@ -193,3 +193,15 @@ def test_remembered_records_are_copies_and_a_replaced_record_is_read_anew(saved_
             pass
         assert storage._REMEMBERING["on"]
     assert not storage._REMEMBERING["on"]
+
+
+def test_without_fork_the_worker_draws_the_case_and_then_the_summary_page(saved_run, tmp_path, monkeypatch):
+    from rlc.experiments import figures
+
+    monkeypatch.delattr(os, "fork")
+    case = (str(saved_run / "two" / "trials.h5"), "two", str(tmp_path), ("max_error",))
+    figures._draw_last_case_and_summary(case, (str(saved_run), ["one", "two"], str(tmp_path)))
+    assert (tmp_path / "summary_max_error.png").exists() and (tmp_path / "two_max_error.png").exists()
+    with pytest.raises(FiguresFailed) as raised:
+        figures._draw_last_case_and_summary(case, (str(saved_run), ["missing"], str(tmp_path)))
+    assert raised.value.failures[0].startswith("the summary page: RecordError")

@@ -81,3 +81,9 @@ class FiguresFailed(Exception):
 
     def __reduce__(self):  # raised in a figure worker, re-raised in the run: keep the list
         return (FiguresFailed, (self.failures,))
+
+    @staticmethod
+    def line(task: str, error: BaseException) -> str:
+        """One entry of ``failures``: what could not be drawn (``task``) and why (the first line of ``error``)."""
+        text = str(error).splitlines()[0] if str(error) else ""
+        return f"{task}: {type(error).__name__}" + (f": {text}" if text else "")

@@ -285,8 +285,7 @@ def write_comparison(out_dir: str | Path, comparison: Comparison) -> Path:
     try:
         plot_comparison(rows, comparison, figure)
     except Exception as error:  # noqa: BLE001 - a figure is derived: the table and the report stand
-        failure = f"the comparison figure: {type(error).__name__}" + (f": {str(error).splitlines()[0]}"
-                                                                       if str(error) else "")
+        failure = FiguresFailed.line("the comparison figure", error)
     config = comparison.config
     lines = [f"# rlc comparison: {config.name}", "", config.description, "",
              "Final values are those of the last iteration; max |u| over the whole run; chattering is the total "

@@ -259,14 +259,10 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
         if on_phase is not None:
             on_phase(f"drawing {drawer.count(len(names))} figure(s)")
         try:
-            drawer.finish(folder, names, progress=progress)
-        except FiguresFailed:
-            finish_report(folder, names, config)
-            raise
+            _figures_then_report(drawer, folder, names, config, progress=progress)
         except KeyboardInterrupt:  # stop the worker and drop its unfinished figures before the run is put in place
             drawer.close()
             raise
-        finish_report(folder, names, config)
 
     order = list(config.cases)
 
@@ -462,16 +458,21 @@ def finish(out_dir: Path, case_names: list[str], config: ExperimentConfig, *, fi
     from rlc.experiments.figures import FigureDrawer
 
     drawer = FigureDrawer(figures, parallel=workers > 0, workers=max(workers, 1))
-    failed = None
     try:
         for name in case_names:
             drawer.submit(out_dir, name)
-        try:
-            drawer.finish(out_dir, case_names)
-        except FiguresFailed as error:  # the report all the same, then say which figures are missing
-            failed = error
+        _figures_then_report(drawer, out_dir, case_names, config)
     finally:
         drawer.close()
+
+
+def _figures_then_report(drawer, out_dir: Path, case_names: list[str], config: ExperimentConfig, *,
+                         progress: Progress | None = None) -> None:
+    """The drawer's figures, then the report; if some figures failed, the report all the same, then
+    :class:`~rlc.errors.FiguresFailed`."""
+    try:
+        drawer.finish(out_dir, case_names, progress=progress)
+    except FiguresFailed:
+        finish_report(out_dir, case_names, config)
+        raise
     finish_report(out_dir, case_names, config)
-    if failed is not None:
-        raise failed

@@ -51,53 +51,48 @@ def _draw_summary(out_dir: str, names: list[str], folder: str) -> str:
     return str(plot_cases_summary(out_dir, names, folder))
 
 
-def _failure(task: str, error: BaseException) -> str:
-    """One line: what could not be drawn and why."""
-    text = str(error).splitlines()[0] if str(error) else ""
-    return f"{task}: {type(error).__name__}" + (f": {text}" if text else "")
-
-
 def _task_name(function, arguments) -> str:
     return "the summary page" if function is _draw_summary else f"the figures of {arguments[1]}"
 
 
 def _draw_last_case_and_summary(case_arguments: tuple, summary_arguments: tuple) -> list[str]:
     """The last case's figures here and the summary page in a forked child, at the same time (the worker runs no
-    other Python thread, so it forks safely; the child dies with it). Where ``fork`` is missing, one after the
-    other; a child that died without saying why (killed) is replaced by drawing the page here."""
-    if not hasattr(os, "fork"):
-        return [*_draw_case(*case_arguments), _draw_summary(*summary_arguments)]
-    reader, writer = os.pipe()
-    parent = os.getpid()
-    child = os.fork()
-    if child == 0:  # pragma: no cover - runs in the forked child, which leaves by os._exit
-        os.close(reader)
-        status = 1
-        try:
-            _die_with(parent)
-            _draw_summary(*summary_arguments)
-            status = 0
-        except BaseException as error:  # noqa: BLE001 - the parent reports it
-            os.write(writer, _failure("the summary page", error)[:4000].encode("utf-8", "replace"))
-        finally:
-            os._exit(status)
-    os.close(writer)
-    failures, drawn = [], []
+    other Python thread, so it forks safely; the child dies with it). The page is drawn here, after the case's
+    figures, where ``fork`` is missing or the child died without saying why (killed)."""
+    child = None
+    if hasattr(os, "fork"):
+        reader, writer = os.pipe()
+        parent = os.getpid()
+        child = os.fork()
+        if child == 0:  # pragma: no cover - runs in the forked child, which leaves by os._exit
+            os.close(reader)
+            status = 1
+            try:
+                _die_with(parent)
+                _draw_summary(*summary_arguments)
+                status = 0
+            except BaseException as error:  # noqa: BLE001 - the parent reports it
+                os.write(writer, FiguresFailed.line("the summary page", error)[:4000].encode("utf-8", "replace"))
+            finally:
+                os._exit(status)
+        os.close(writer)
+    failures, drawn, told, status = [], [], "", 1
     try:
         drawn = _draw_case(*case_arguments)
     except Exception as error:  # noqa: BLE001 - said with the summary's, below
-        failures.append(_failure(f"the figures of {case_arguments[1]}", error))
+        failures.append(FiguresFailed.line(f"the figures of {case_arguments[1]}", error))
     finally:
-        with os.fdopen(reader, "rb") as stream:
-            told = stream.read().decode("utf-8", "replace").strip()
-        _, status = os.waitpid(child, 0)
+        if child is not None:
+            with os.fdopen(reader, "rb") as stream:
+                told = stream.read().decode("utf-8", "replace").strip()
+            _, status = os.waitpid(child, 0)
     if status != 0 and told:
         failures.append(told)
-    elif status != 0:  # killed (out of memory, say) before it could tell: draw the page here
+    elif status != 0:  # no child, or killed (out of memory, say) before it could tell: the page here
         try:
             _draw_summary(*summary_arguments)
         except Exception as error:  # noqa: BLE001 - said below
-            failures.append(_failure("the summary page", error))
+            failures.append(FiguresFailed.line("the summary page", error))
     if failures:
         raise FiguresFailed(failures)
     return drawn
@@ -245,7 +240,7 @@ class FigureDrawer:
                     failures += error.failures
                     said.add(id(future))
             except Exception as error:  # noqa: BLE001 - a figure is derived: the others and the results stand
-                failures.append(_failure(_task_name(function, arguments), error))
+                failures.append(FiguresFailed.line(_task_name(function, arguments), error))
             if progress is not None:
                 progress(FIGURES, done, total, float("nan"))
         with deferred_interrupts():
