@@ -8,14 +8,27 @@ already loaded, that module is imported here with the probe failing: those two f
 (the same results up to rounding), and every other function (``np.dot``, ``np.linalg`` in a user's kernel) still
 finds BLAS, as Numba imports SciPy when it compiles them. The probe's failure lasts for that one import: another
 thread importing ``scipy.linalg.cython_blas`` at that very moment would see it fail too (import rlc before
-starting such threads).
+starting such threads). That import happens just before Numba's first refresh of its registries (see below),
+not when rlc is imported.
+
+Numba also refreshes its whole typing and lowering registries — it imports and installs its implementations of
+Python and NumPy, some 250 modules' worth, 0.1–0.15 s of every ``rlc run`` — before it loads any kernel from its
+cache, though a cached kernel is compiled machine code that needs only Numba's runtime (NRT) and code generator:
+the registries serve the typing and lowering of a compilation, and Numba's compiler refreshes them itself
+before each one. So rlc loads cached kernels with the runtime initialised and without that refresh; the first
+kernel that must be compiled (a new shape, an edited source) refreshes as before. Where this Numba's cache lacks
+the functions this relies on, its own loading is kept.
 """
 
 from __future__ import annotations
 
+import functools
 import sys
+from collections.abc import Callable
 
 import numba as nb
+from numba.core import caching, cpu
+from numba.core.runtime import rtsys
 
 __all__ = ["nb"]
 
@@ -32,5 +45,33 @@ def _load_numpy_support_without_scipy() -> None:
         del sys.modules[probe]
 
 
-_load_numpy_support_without_scipy()
+def _refresh_without_scipy(refresh: Callable[[object], None]) -> Callable[[object], None]:
+    """``refresh`` of Numba's CPU target context, preceded by :func:`_load_numpy_support_without_scipy`."""
+
+    @functools.wraps(refresh)
+    def refresh_registries(context: object) -> None:
+        _load_numpy_support_without_scipy()
+        refresh(context)
+
+    return refresh_registries
+
+
+def _load_cached_with_runtime_only(cache: object, signature: object, target_context: object) -> object:
+    """Numba's ``Cache.load_overload`` without its refresh of the registries: the runtime initialised (a cached
+    kernel may allocate), then the cached kernel for ``signature`` rebuilt, or None if it is not cached."""
+    rtsys.initialize(target_context)
+    with cache._guard_against_spurious_io_errors():
+        return cache._load_overload(signature, target_context)
+    return None  # the guard swallowed an I/O error (Windows): not cached, as Numba's own loader says
+
+
+def _patch_numba() -> None:
+    """Refresh Numba's registries without SciPy, and only to compile (see the module's docstring)."""
+    cpu.CPUContext.refresh = _refresh_without_scipy(cpu.CPUContext.refresh)
+    relied_on = ("_load_overload", "_guard_against_spurious_io_errors", "load_overload")
+    if all(hasattr(caching.Cache, name) for name in relied_on) and hasattr(rtsys, "initialize"):
+        caching.Cache.load_overload = _load_cached_with_runtime_only
+
+
+_patch_numba()
 
