@@ -35,17 +35,36 @@ def blocks(path: Path) -> list[tuple[str, str, bool, int]]:
     return out
 
 
+SHELLS = ("", "sh", "bash", "shell", "console")
+"""The languages of a shell block (an untagged block counts as one: a file tree or other text is tagged ``text``)."""
+RUNS_RLC = re.compile(r"(?:^|[\s/;&|(])rlc(?:\s|$)|-m\s+rlc\b|^make\s+(?:run|test|bench|franka-sim)\b")
+"""A command line that runs ``rlc``: the command by any path, ``python -m rlc``, or a make target that runs it."""
+
+
+def _command(line: str) -> str:
+    return line.split("#", 1)[0].strip().removeprefix("$ ")
+
+
 def _runs_rlc(code: str) -> bool:
-    return any(line.strip().startswith("rlc ") for line in code.splitlines())
+    return any(RUNS_RLC.search(_command(line)) for line in code.splitlines())
 
 
 PYTHON = [(path, line, code) for path in DOCS for language, code, _, line in blocks(path) if language == "python"]
 SHELL = [(path, line, code, skip) for path in DOCS for language, code, skip, line in blocks(path)
-         if _runs_rlc(code)]
+         if language in SHELLS and _runs_rlc(code)]
 
 
 def test_the_docs_have_blocks_to_run():
     assert len(PYTHON) >= 4 and len(SHELL) >= 2
+
+
+@pytest.mark.parametrize(("command", "runs"), [
+    ("rlc run examples/minimal.toml", True), (".venv/bin/rlc robot run examples/franka.toml", True),
+    ("$ rlc --version", True), ("python -m rlc plot runs/paper", True), ("make run     # sets up .venv", True),
+    ("cd runs && rlc plot paper", True), ("pip install rlc-extra", False), ("ls runs/rlc_out", False),
+    ("# rlc run in a comment", False)])
+def test_a_command_that_runs_rlc_is_recognised(command, runs):
+    assert _runs_rlc(command) is runs
 
 
 @pytest.mark.parametrize(("path", "line", "code"), PYTHON, ids=[f"{p.name}:{n}" for p, n, _ in PYTHON])
@@ -62,8 +81,7 @@ def test_shell_block_runs_or_says_why_not(path, line, code, skip, tmp_path):
     if skip:
         return  # the marker says why (checked to be present: that is this branch)
     shutil.copytree(ROOT / "examples", tmp_path / "examples")
-    for command in code.splitlines():
-        command = command.split("#", 1)[0].strip()
+    for command in map(_command, code.splitlines()):
         if not command:
             continue
         assert command.startswith("rlc "), f"{path.name}:{line}: a runnable block holds only rlc commands"
