@@ -24,105 +24,21 @@ import copy
 import hashlib
 import itertools
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ValidationError
 
 from rlc.experiments.build import build_case
 from rlc.experiments.schema import (CaseConfig, ConfigError, ExperimentConfig, _suggest, apply_overrides, read_toml,
                                    resolve, set_key)
+from rlc.experiments.sweepschema import (DISTRIBUTIONS, Choice, LogUniform, Normal, Scalar, SweepSection, Uniform,
+                                         check_values)
 
 GAIN_KEYS = ("run.sample_period_s", "controller.beta_ff")
 """The grid keys for which the sampled-data gain check predicts a limit, β_ff(T_s): (x, y) of the heat map."""
-Scalar = Union[bool, int, float, str]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class _Distribution(_Strict):
-    also: tuple[str, ...] = Field((), description="further key paths set to the same draw")
-
-
-class _Interval(_Distribution):
-    """A distribution on ``[low, high)``."""
-
-    low: float = Field(allow_inf_nan=False)
-    high: float = Field(allow_inf_nan=False)
-
-    @model_validator(mode="after")
-    def _ordered(self) -> "_Interval":
-        if not self.low < self.high:
-            raise ValueError(f"needs low < high, got low = {self.low:g}, high = {self.high:g}")
-        return self
-
-
-class Uniform(_Interval):
-    """Uniform on ``[low, high)``."""
-
-    distribution: Literal["uniform"]
-
-    def draw(self, rng: np.random.Generator) -> float:
-        return float(rng.uniform(self.low, self.high))
-
-
-class Normal(_Distribution):
-    """Gaussian with ``mean`` and standard deviation ``std``."""
-
-    distribution: Literal["normal"]
-    mean: float = Field(allow_inf_nan=False)
-    std: float = Field(gt=0.0, allow_inf_nan=False)
-
-    def draw(self, rng: np.random.Generator) -> float:
-        return float(rng.normal(self.mean, self.std))
-
-
-class LogUniform(_Interval):
-    """``exp`` of a uniform draw on ``[log low, log high)``: every decade equally likely."""
-
-    distribution: Literal["log-uniform"]
-    low: float = Field(gt=0.0, allow_inf_nan=False)
-    high: float = Field(gt=0.0, allow_inf_nan=False)
-
-    def draw(self, rng: np.random.Generator) -> float:
-        return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
-
-
-class Choice(_Distribution):
-    """One of ``values``, each equally likely."""
-
-    distribution: Literal["choice"]
-    values: list[Scalar] = Field(min_length=1)
-
-    @model_validator(mode="after")
-    def _one_type(self) -> "Choice":
-        _check_values(self.values)
-        return self
-
-    def draw(self, rng: np.random.Generator) -> Scalar:
-        return self.values[int(rng.integers(len(self.values)))]
-
-
-Distribution = Annotated[Union[Uniform, Normal, LogUniform, Choice], Field(discriminator="distribution")]
-DISTRIBUTIONS = ("uniform", "normal", "log-uniform", "choice")
-
-
-class SweepSection(_Strict):
-    """The ``[sweep]`` table, its ``grid`` and ``random`` flattened to key paths."""
-
-    grid: dict[str, list[Scalar]] = Field(default_factory=dict)
-    random: dict[str, Distribution] = Field(default_factory=dict)
-    samples: int | None = Field(None, ge=1, le=10_000_000)
-    seed: int = Field(0, ge=0)
-    keep: Literal["summary", "metrics", "all"] = "summary"
-    case: str | None = None
-
-
 def _consistent(section: SweepSection) -> SweepSection:
     """The checks across keys of a validated ``[sweep]`` table, each naming its key."""
     if not section.grid and not section.random:
@@ -136,19 +52,10 @@ def _consistent(section: SweepSection) -> SweepSection:
         if not values:
             raise ConfigError(f"sweep.grid.{key}", "needs at least one value")
         try:
-            _check_values(values)
+            check_values(values)
         except ValueError as error:
             raise ConfigError(f"sweep.grid.{key}", str(error)) from None
     return section
-
-
-def _check_values(values: list[Scalar]) -> None:
-    kinds = {"number" if isinstance(v, (int, float)) and not isinstance(v, bool) else type(v).__name__
-             for v in values}
-    if len(kinds) > 1:
-        raise ValueError(f"values must all be numbers, all strings or all booleans, got {values}")
-    if any(isinstance(v, float) and not math.isfinite(v) for v in values):
-        raise ValueError(f"values must be finite, got {values}")
 
 
 @dataclass(frozen=True)
