@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from rlc.sim.keep import KEEP_NONE
 
+import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -298,3 +300,62 @@ def test_resolved_configs_of_the_examples_load_again_unchanged(tmp_path, example
     second = CliRunner().invoke(app, ["config", "show", str(resolved)])
     assert second.exit_code == 0, second.output
     assert second.output == first.output
+
+
+def test_the_paper_experiment_as_make_run_runs_it(tmp_path):
+    """``make run``'s command: every case of the paper's experiment completes, the default figures are drawn, and
+    the folder stays within the 25 MB a newcomer is promised (it held 229 MB before the storage was reworked)."""
+    out = tmp_path / "paper"
+    done = subprocess.run([RLC, "run", "--out", str(out), "--overwrite"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "complete"
+    planned = {"paper-reset": 50, "paper-align": 50, "paper-repetitive": 50, "reset": 300, "align": 300,
+               "repetitive": 300}
+    assert {name: read_case(out / name / "trials.h5", signals=False)["attrs"]["completed"]
+            for name in summary["cases"]} == planned
+    assert sorted(path.name for path in (out / "figures").iterdir()) == sorted(
+        [f"{name}_max_error.png" for name in planned] + ["summary_max_error.png"])
+    size = sum(path.stat().st_size for path in out.rglob("*") if path.is_file())
+    assert size <= 25e6, f"runs/paper holds {size / 1e6:.1f} MB"
+
+
+@pytest.mark.parametrize("example", sorted(path.name for path in (Path(__file__).parents[1] / "examples").glob("*.toml")))
+def test_config_check_accepts_every_shipped_example(example):
+    """Experiment, robot (``[robot]``) and sweep (``[sweep]``) configs alike: each is checked by its own rules."""
+    path = Path(__file__).parents[1] / "examples" / example
+    result = CliRunner().invoke(app, ["config", "check", str(path)])
+    assert result.exit_code == 0, result.output
+    assert ": ok — " in result.output
+
+
+def test_figure_progress_counts_figures_as_the_phase_line_does(small_run, tmp_path):
+    from rlc.experiments.figures import FigureDrawer
+
+    copy = tmp_path / "copy"
+    shutil.copytree(small_run[1], copy)
+    drawer = FigureDrawer("all", parallel=False)
+    told = []
+    try:
+        drawer.finish(copy, ["reset", "repetitive"], progress=lambda what, done, total, _: told.append((done, total)))
+    finally:
+        drawer.close()
+    announced = drawer.count(2)  # what "drawing N figure(s)" says: 4 kinds per case and the summary page
+    assert announced == 9 and told[-1] == (announced, announced)
+    assert [done for done, _ in told] == sorted(done for done, _ in told)
+    assert len(list((copy / "figures").glob("*.png"))) == announced
+
+
+def test_resume_without_a_config_continues_the_saved_runs_own(tmp_path):
+    config = tmp_path / "small.toml"
+    config.write_text(SMALL)
+    out = tmp_path / "out"
+    first = subprocess.run([RLC, "run", str(config), "--out", str(out), "--quiet", "--figures", "none"],
+                           capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    again = subprocess.run([RLC, "run", "--resume", str(out), "--set", "run.iterations=2", "--quiet", "--figures",
+                            "none"], capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert "reset: reset, 2 iteration(s) from iteration 4 (resumed)" in again.stderr
+    assert read_case(out / "reset" / "trials.h5", signals=False)["attrs"]["next_iteration"] == 6
+    assert "drawing" not in again.stderr  # no figures asked for: no figure phase announced

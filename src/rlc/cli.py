@@ -16,9 +16,11 @@ Imports are lazy: ``rlc --version`` and ``rlc config ...`` load neither the comp
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import typer
@@ -128,6 +130,27 @@ def _load(config: Path | None, assignments: list[str]):
         raise _fail(str(error)) from None
 
 
+@contextlib.contextmanager
+def _bad_input() -> Iterator[None]:
+    """Bad input (a config error, say) raised in the block becomes its one-line message and exit 2."""
+    try:
+        yield
+    except _bad_input_errors() as error:
+        raise _fail(str(error)) from None
+
+
+def _config_kind(config: Path | None) -> str:
+    """Which command a config is for, by its tables: ``robot`` (``[robot]``: ``rlc robot run``), ``sweep``
+    (``[sweep]``: ``rlc sweep``) or ``experiment`` (``rlc run``; also the embedded paper experiment)."""
+    if config is None:
+        return "experiment"
+    from rlc.experiments.schema import read_toml
+
+    with _bad_input():
+        raw = read_toml(config)
+    return "robot" if "robot" in raw else "sweep" if "sweep" in raw else "experiment"
+
+
 def _validate(experiment):
     from rlc.experiments.execute import validate
 
@@ -235,7 +258,8 @@ def _check_figures(figures: str) -> None:
 @app.command()
 @_interruptible
 def run(
-    config: Path = typer.Argument(None, help="Experiment config (TOML); the paper's experiment if omitted."),
+    config: Path = typer.Argument(None, help="Experiment config (TOML); if omitted, the config.toml of the run "
+                                             "--resume continues, else the paper's experiment."),
     out: Path = typer.Option(None, "--out", help="Output folder (default runs/<config name>; --resume's folder "
                                                  "when resuming)."),
     assignments: list[str] = typer.Option([], "--set", help="Override a key: --set run.iterations=10 (every "
@@ -262,6 +286,8 @@ def run(
 
 
 def _run_command(config, out, assignments, resume, resume_anyway, overwrite, drawer, quiet, strict) -> None:
+    if config is None and resume is not None and (resume / "config.toml").is_file():
+        config = resume / "config.toml"  # the resumed run's own experiment, not the paper's
     experiment = _load(config, assignments)
     setups = _validate(experiment)
     _gain_checks(setups, strict=strict, show=False)  # Numba's first use: the start-up is over
@@ -460,8 +486,24 @@ def config_show(
     config: Path = typer.Argument(None, help="Config to resolve; the embedded paper experiment if omitted."),
     assignments: list[str] = typer.Option([], "--set", help="Override a key before resolving."),
 ) -> None:
-    """Print a config resolved: every case complete, with every default filled in."""
-    typer.echo(_load(config, assignments).to_toml())
+    """Print a config resolved: every case complete, with every default filled in (a robot or sweep config with
+    its own tables too)."""
+    kind = _config_kind(config)
+    if kind == "experiment":
+        typer.echo(_load(config, assignments).to_toml())
+        return
+    import tomli_w
+
+    with _bad_input():
+        if kind == "sweep":
+            from rlc.experiments.sweepconfig import load_sweep
+
+            typer.echo(load_sweep(config, overrides=assignments, build=False).to_toml())
+        else:
+            from rlc.robots.franka.config import load as load_robot
+
+            typer.echo(tomli_w.dumps(load_robot(config, overrides=assignments).model_dump(mode="json",
+                                                                                          exclude_none=True)))
 
 
 @config_app.command("check")
@@ -472,7 +514,27 @@ def config_check(
     strict: bool = typer.Option(False, "--strict", help="Exit 2 when the gain check warns."),
 ) -> None:
     """Validate a config and every combination in it, without running; predict the sampled-data gain limits.
-    A config whose plant names a Python file (plant.system) runs that file's code, as an import would."""
+    A config whose plant names a Python file (plant.system) runs that file's code, as an import would. A robot
+    config (``rlc robot run``) is checked against the arm, a sweep config's every point is built."""
+    kind = _config_kind(config)
+    if kind == "robot":
+        from rlc.robots.franka import config as robot_config
+
+        with _bad_input():
+            task = robot_config.prepare(robot_config.load(config, overrides=assignments))
+        run = task.config.run
+        typer.echo(f"{task.config.name}: ok — robot config for the {task.config.robot.arm}: {run.mode}, "
+                   f"{run.periods} period(s) of {task.n_samples} samples, within the arm's joint, velocity and "
+                   "torque limits")
+        return
+    if kind == "sweep":
+        from rlc.experiments.sweepconfig import load_sweep
+
+        with _bad_input():
+            study = load_sweep(config, overrides=assignments)
+        typer.echo(f"{study.case_name}: ok — sweep of {len(study.points)} point(s) over {', '.join(study.keys)}, "
+                   "every point built")
+        return
     experiment = _load(config, assignments)
     setups = _validate(experiment)
     for name, setup in setups.items():
