@@ -3,10 +3,11 @@ says the effective iterations; an unknown key gets the closest valid one."""
 
 from __future__ import annotations
 
+import pytest
 from typer.testing import CliRunner
 
 from rlc.cli import app
-from rlc.experiments.schema import load
+from rlc.experiments.schema import ConfigError, load
 
 
 def test_a_base_set_applies_to_every_case_of_the_paper_config():
@@ -48,3 +49,10 @@ def test_an_unknown_key_gets_the_closest_valid_one(tmp_path):
         config.write_text(text + "\n")
         result = CliRunner().invoke(app, ["config", "check", str(config)])
         assert result.exit_code == 2 and expected in " ".join(result.output.split()), result.output
+
+
+def test_a_set_to_a_case_the_config_lacks_is_refused_with_the_closest_case():
+    """A mistyped case name would otherwise add a case of defaults and run it silently."""
+    with pytest.raises(ConfigError, match=r"cases\.paper-rest: no such case \(did you mean 'paper-reset'\?\)"):
+        load(None, overrides=["cases.paper-rest.run.iterations=2"])
+    assert load(None, overrides=["cases.paper-reset.run.iterations=2"]).cases["paper-reset"].run.iterations == 2

@@ -755,6 +755,17 @@ def base_overrides(assignments: list[str]) -> list[tuple[list[str], Any]]:
     return out
 
 
+def _check_case_names(raw: dict[str, Any], assignments: list[str]) -> None:
+    """Every ``--set cases.<name>.…`` names a case of the config (a mistyped name would add a case of defaults)."""
+    cases = raw.get("cases", {"main": {}})
+    names = list(cases) if isinstance(cases, dict) else []
+    for assignment in assignments:
+        parts, _ = split_assignment(assignment)
+        if parts[0] == "cases" and len(parts) > 2 and names and parts[1] not in names:
+            raise ConfigError(f"cases.{parts[1]}", f"no such case{_suggest(parts[1], names)}; the config's cases: "
+                                                   f"{', '.join(names)} (a case is added in the config file)")
+
+
 def _apply_to_case(merged: dict[str, Any], base: dict[str, Any], overrides: list[tuple[list[str], Any]],
                    name: str) -> dict[str, Any]:
     """The ``--set`` assignments applied to one merged case: the base ones (unless the case replaced that section
@@ -891,5 +902,6 @@ def load(path: str | Path | None = None, *, overrides: list[str] | None = None) 
     """
     raw = default_raw() if path is None else read_toml(path)
     assignments = overrides or []
+    _check_case_names(raw, assignments)
     return resolve(apply_overrides(raw, assignments), overrides=base_overrides(assignments),
                    base_dir=None if path is None else Path(path).resolve().parent)
