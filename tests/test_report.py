@@ -23,6 +23,9 @@ def _case(errors, torques, *, epsilon=0.05, status="completed"):
     ([0.09, 0.01, 1e-5, 1e-6, 2.5e-6], [16.8, 17, 17, 17, 16.4], "converging"),  # below the noise floor
     ([0.09, 0.08, 0.07, 0.07, 0.07], [16.8, 17, 17, 17, 17], "not below ε"),
     ([0.09, 0.08], [16.8, 17], "not below ε"),
+    ([0.0899, 0.0315, 0.0302], [16.8, 29, 30], "converging"),  # a short healthy run: the memory fills at first
+    ([0.09, 0.03], [16.8, 29], "converging"),
+    ([0.09, 0.03, 0.02, 0.02, 0.02, 0.02], [16.8, 29, 30, 30, 31, 30], "converging"),
 ])
 def test_verdict(errors, torques, expected):
     assert verdict(_case(errors, torques)) == expected
