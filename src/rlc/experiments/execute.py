@@ -256,7 +256,7 @@ def run_experiment(config: ExperimentConfig, out_dir: str | Path, *, resume_dir:
     drawer.start()
 
     def finish_run(folder: Path, names: list[str]) -> None:
-        if on_phase is not None:
+        if on_phase is not None and drawer.count(len(names)):
             on_phase(f"drawing {drawer.count(len(names))} figure(s)")
         try:
             _figures_then_report(drawer, folder, names, config, progress=progress)

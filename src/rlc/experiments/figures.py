@@ -228,9 +228,10 @@ class FigureDrawer:
         if self._summarised != tuple(names):
             summary = (str(parent), list(names), str(folder))
             self._futures.append((_draw_summary, summary, self._submit(_draw_summary, summary)))
-        total = len(self._futures)
+        weights = [len(self.kinds) if function is _draw_case else 1 for function, _, _ in self._futures]
+        total, done = sum(weights), 0  # counted in figures, as the run's "drawing N figure(s)" line says
         failures, said = [], set()  # said: the futures whose failures are told (a pair shares one)
-        for done, (function, arguments, future) in enumerate(self._futures, start=1):
+        for weight, (function, arguments, future) in zip(weights, self._futures):
             try:
                 if not _finished_by_worker(future):
                     self._parallel = False
@@ -241,6 +242,7 @@ class FigureDrawer:
                     said.add(id(future))
             except Exception as error:  # noqa: BLE001 - a figure is derived: the others and the results stand
                 failures.append(FiguresFailed.line(_task_name(function, arguments), error))
+            done += weight
             if progress is not None:
                 progress(FIGURES, done, total, float("nan"))
         with deferred_interrupts():
