@@ -118,3 +118,17 @@ def test_a_redrawn_max_error_page_is_the_page_drawn_afresh(tmp_path):
         values = second["metrics"]["max_abs_e"][:, j]
         assert low <= min(values.min(), 0.01) and high >= max(values.max(), 0.01)
         assert axis.get_xlim()[0] <= 0 and axis.get_xlim()[1] >= 49
+
+
+def test_the_memory_plot_reads_why_v_differs_from_gamma():
+    from rlc.experiments.plots import memory_reading
+
+    t = np.linspace(0.0, 1.0, 1000, endpoint=False)
+    gamma, zero = 5.0 * np.sin(2 * np.pi * t), np.zeros_like(t)
+    assert memory_reading(gamma, 1.05 * gamma, zero, literal=False) == "v within 5% of γ (RMS)"
+    assert "barely learned" in memory_reading(gamma, 0.02 * gamma, zero, literal=False)  # A hardly excites it
+    shared = 0.4 * gamma + 2.0  # learned, smooth, but not γ: another entry took the rest
+    assert "nearly proportional columns" in memory_reading(gamma, shared, zero, literal=False)
+    rough = gamma + 3.0 * np.sign(np.sin(2 * np.pi * 200 * t))  # a 200 Hz square wave γ lacks
+    assert "high-frequency growth" in memory_reading(gamma, rough, zero, literal=True)
+    assert "nearly proportional" in memory_reading(gamma, rough, zero, literal=False)  # only the literal law's

@@ -8,6 +8,7 @@ all cases.
 
 from __future__ import annotations
 
+import json
 import math
 import textwrap
 from pathlib import Path
@@ -150,20 +151,42 @@ def plot_tracking(case: str, data: dict, folder: Path) -> Path | None:
             axes[1, column].step(t[:-1], data["u"][index][:, j], where="post", label=input_channel(data["attrs"], j)[0])
         name = f"{_iteration_axis(data['attrs']['mode'])} {int(data['iteration'][index])}"
         axes[0, column].set_title(f"tracking error, {name}")
-        axes[1, column].set_title(f"input torque, {name}")
+        axes[1, column].set_title(f"{_input_word(data['attrs'])}, {name}")
         axes[0, column].set_ylabel(f"x_d − x ({common_unit(data['attrs']['output_units'])})")
         axes[1, column].set_ylabel(f"u ({common_unit(data['attrs']['input_units'])})")
         axes[1, column].set_xlabel("t within the period (s)")
         for axis in axes[:, column]:
             axis.grid(True, alpha=0.3)
-            axis.legend(loc="upper right")
+            axis.legend(loc="best")
     figure.suptitle(f"{case}: first and last stored iteration")
     return _save(figure, folder / f"{case}_tracking.png")
 
 
-MEMORY_NOTE = ("v need not equal γ entry by entry: learning drives A(x̄_d)(γ − v) to zero along the task, so entries "
-               "whose columns of A are nearly proportional there (a term times a near-constant signal and a constant "
-               "term) share what they learn, and an entry the task hardly excites keeps what it had.")
+MEMORY_NOTE = ("Why v can differ from γ, as each panel reads: learning drives A(x̄_d)(γ − v) to zero along the task, "
+               "not γ − v itself, so an entry the task hardly excites keeps about what it started with, and entries "
+               "whose columns of A are nearly proportional along the task (a term times a near-constant signal and a "
+               "constant term) share what they learn; the paper's literal law at 1 ms also grows high-frequency "
+               "content that γ lacks (README, 'The long run').")
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(values)))) if values.size else 0.0
+
+
+def memory_reading(gamma: np.ndarray, learned: np.ndarray, initial: np.ndarray, *, literal: bool) -> str:
+    """How the learned ``v`` of one entry compares with ``γ`` (shape (N,) each, ``initial``: v before the first
+    stored iteration) and which of the reasons of :data:`MEMORY_NOTE` applies: a short line for a panel's title."""
+    scale = _rms(gamma) or 1.0
+    off = _rms(learned - gamma) / scale
+    if off <= 0.2:
+        return f"v within {off:.0%} of γ (RMS)"
+    moved = _rms(learned - initial) / scale
+    if moved < 0.2:
+        return f"v {off:.0%} off γ: barely learned ({moved:.0%} of γ), the task hardly excites it"
+    roughness = _rms(np.diff(learned)) / max(_rms(np.diff(gamma)), 1e-12 * scale)
+    if literal and roughness > 5.0:
+        return f"v {off:.0%} off γ: the literal law's high-frequency growth ({roughness:.0f}× γ's roughness)"
+    return f"v {off:.0%} off γ: shared with entries of nearly proportional columns of A"
 
 
 def plot_memory(case: str, data: dict, folder: Path) -> Path | None:
@@ -178,6 +201,8 @@ def plot_memory(case: str, data: dict, folder: Path) -> Path | None:
     if varying.size == 0:
         return None
     names = list(attrs.get("parameter_names") or [])
+    initial = data["memory"][0] if len(data.get("memory", ())) else np.zeros_like(memory)
+    literal = _case_config(attrs).get("controller", {}).get("learning_law") == "literal"
     t = np.arange(gamma.shape[0]) * attrs["sample_period_s"]
     figure, axes = plt.subplots(1, varying.size, figsize=(4.2 * varying.size, 3.8), squeeze=False,
                                 layout="constrained")
@@ -185,14 +210,33 @@ def plot_memory(case: str, data: dict, folder: Path) -> Path | None:
         axis.plot(t, gamma[:, column], "k--", label="true γ")
         axis.plot(t, memory[:, column], label="learned v")
         name = names[column] if column < len(names) else f"entry {column}"
-        axis.set_title(f"γ[{column}] = {name}", fontsize=9)
+        reading = memory_reading(gamma[:, column], memory[:, column], initial[:, column], literal=literal)
+        axis.set_title(f"γ[{column}] = {name}\n{reading}", fontsize=8)
         axis.set_xlabel("t within the period (s)")
         axis.grid(True, alpha=0.3)
         axis.legend(fontsize=8)
     axes[0, 0].set_ylabel("γ, v (units of γ)")
     figure.suptitle(f"{case}: learned memory after the last iteration against the true γ(t)")
-    figure.text(0.5, -0.02, "\n".join(textwrap.wrap(MEMORY_NOTE, 150)), ha="center", va="top", fontsize=8)
+    figure.text(0.5, -0.02, "\n".join(textwrap.wrap(MEMORY_NOTE, 40 * varying.size + 30)), ha="center", va="top",
+                fontsize=8)
     return _save(figure, folder / f"{case}_memory.png")
+
+
+def _case_config(attrs: dict) -> dict:
+    """The case's config as saved with its record (empty for a record without one)."""
+    text = attrs.get("case_config")
+    return json.loads(text) if text else {}
+
+
+def _inequality(attrs: dict) -> str:
+    """The paper's number of the inequality ΔE_i is bounded by: (19) for a manipulator, (27) for a normal-form
+    system."""
+    return "27" if _case_config(attrs).get("plant", {}).get("kind") == "normal_form" else "19"
+
+
+def _input_word(attrs: dict) -> str:
+    """``input torque`` when every input is a torque (N·m), else ``input``."""
+    return "input torque" if set(attrs["input_units"]) == {"N·m"} else "input"
 
 
 def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
@@ -206,7 +250,8 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     axes[0].set_ylabel("E_i")
     axes[0].set_title("evaluation function E_i = ∫‖γ − v_i‖² dt (eq. 13)")
     axes[1].plot(m["iteration"], m["dE"], marker="o", markersize=2.5, label="ΔE_i")
-    axes[1].plot(m["iteration"], m["dE_bound"], linestyle="--", label="bound of (19)")
+    inequality = _inequality(data["attrs"])
+    axes[1].plot(m["iteration"], m["dE_bound"], linestyle="--", label=f"bound of ({inequality})")
     scale = float(np.max(np.abs(np.concatenate([m["dE"], m["dE_bound"]])))) or 1.0
     threshold = max(scale * 1e-4, float(np.min(np.abs(m["dE_bound"][m["dE_bound"] != 0]), initial=scale)) * 0.5)
     axes[1].set_yscale("symlog", linthresh=threshold, linscale=0.5)
@@ -219,11 +264,11 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     violated = m["dE"] > m["dE_bound"]
     if violated.any():
         axes[1].scatter(m["iteration"][violated], m["dE"][violated], color="red", zorder=3, s=14,
-                        label="(19) violated")
+                        label=f"({inequality}) violated")
     axes[1].legend()
     for axis in axes:
         axis.grid(True, alpha=0.3)
-    figure.suptitle(f"{case}: evaluation function and inequality (19)")
+    figure.suptitle(f"{case}: evaluation function and inequality ({inequality})")
     return _save(figure, folder / f"{case}_evaluation.png")
 
 
