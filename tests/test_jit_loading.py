@@ -1,5 +1,5 @@
-"""Cached kernels load without Numba's refresh of its registries (:mod:`rlc.jit`), and give the same numbers; a
-kernel compiled afterwards in the same process still gets the whole of Numba."""
+"""Cached kernels load without Numba's refresh of its registries and without SciPy (:mod:`rlc.jit`), and give the
+same numbers; a kernel compiled afterwards in the same process still gets the whole of Numba, BLAS included."""
 
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ sigma, u, memory = rng.normal(size=(8, 2)), rng.normal(size=(8, 2)), rng.normal(
 max_abs_e = np.zeros(2)
 rms_sigma, peak, variation, memory_rms = period_metrics(reference, x, sigma, u, memory, max_abs_e)  # allocates
 refreshed = "numba.cpython.heapq" in sys.modules  # imported by Numba's refresh of its registries alone
+scipy_loaded = "scipy.linalg" in sys.modules
 
 c2 = np.cos(-0.7)  # a two-link arm's textbook inertia matrix from its masses, lengths and inertias
 m22 = arm.m2 * arm.lc2 ** 2 + arm.inertia2
@@ -39,7 +40,7 @@ def user(values):
     return np.dot(values.T, values)[0, 0], out
 square, out = user(reference)
 assert np.isclose(square, reference[:, 0] @ reference[:, 0]) and np.all(out == 0.0)
-print(refreshed, "numba.cpython.heapq" in sys.modules)
+print(refreshed, scipy_loaded, "numba.cpython.heapq" in sys.modules)
 """
 
 
@@ -51,6 +52,7 @@ def run_probe() -> list[str]:
 
 def test_cached_kernels_load_without_the_registries_and_compiling_still_works():
     run_probe()  # compiles and caches the kernels if this checkout has not yet
-    before_compiling, after_compiling = run_probe()  # loads them from the cache
+    before_compiling, scipy_loaded, after_compiling = run_probe()  # loads them from the cache
     assert before_compiling == "False", "loading cached kernels refreshed Numba's registries"
+    assert scipy_loaded == "False", "loading cached kernels imported SciPy's linear algebra"
     assert after_compiling == "True", "compiling a kernel did not refresh Numba's registries"

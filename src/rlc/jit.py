@@ -1,30 +1,30 @@
 """Numba for the whole package, imported from here (``from rlc.jit import nb``) so that it starts lighter.
 
-Numba loads its NumPy implementations (``numba.np.arraymath``) the first time it compiles or loads a kernel,
-and that module imports ``scipy.linalg`` (0.1–0.2 s here, a tenth of ``rlc run`` of the paper experiment) only
-to ask whether BLAS is there for one choice: whether ``np.convolve`` and ``np.correlate`` in compiled code call
-BLAS or a plain loop. rlc's kernels call neither, nor any BLAS function. So, unless SciPy's linear algebra is
-already loaded, that module is imported here with the probe failing: those two functions take the plain loop
-(the same results up to rounding), and every other function (``np.dot``, ``np.linalg`` in a user's kernel) still
-finds BLAS, as Numba imports SciPy when it compiles them. The probe's failure lasts for that one import: another
-thread importing ``scipy.linalg.cython_blas`` at that very moment would see it fail too (import rlc before
-starting such threads). That import happens just before Numba's first refresh of its registries (see below),
-not when rlc is imported.
-
-Numba also refreshes its whole typing and lowering registries — it imports and installs its implementations of
+Numba refreshes its whole typing and lowering registries — it imports and installs its implementations of
 Python and NumPy, some 250 modules' worth, 0.1–0.15 s of every ``rlc run`` — before it loads any kernel from its
 cache, though a cached kernel is compiled machine code that needs only Numba's runtime (NRT) and code generator:
 the registries serve the typing and lowering of a compilation, and Numba's compiler refreshes them itself
 before each one. So rlc loads cached kernels with the runtime initialised and without that refresh; the first
 kernel that must be compiled (a new shape, an edited source) refreshes as before. Where this Numba's cache lacks
 the functions this relies on, its own loading is kept.
+
+Numba's NumPy implementations (``numba.np.arraymath``, imported by that refresh, or by loading a kernel whose code
+uses them) import ``scipy.linalg`` (0.1–0.2 s here) only to ask whether BLAS is there for one choice: whether
+``np.convolve`` and ``np.correlate`` in compiled code call BLAS or a plain loop. rlc's kernels call neither, nor
+any BLAS function (and none of those the paper's experiment loads uses that module at all). So, unless SciPy's
+linear algebra is already loaded, the refresh and the loading of a cached kernel run with that probe failing:
+those two functions take the plain loop (the same results up to rounding), and every other function (``np.dot``,
+``np.linalg`` in a user's kernel) still finds BLAS, as Numba imports SciPy when it compiles them. While the probe
+fails, another thread importing ``scipy.linalg.cython_blas`` would see it fail too (import SciPy's linear algebra
+before starting such threads, or before rlc's first kernel).
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numba as nb
 from numba.core import caching, cpu
@@ -33,25 +33,29 @@ from numba.core.runtime import rtsys
 __all__ = ["nb"]
 
 
-def _load_numpy_support_without_scipy() -> None:
-    """Import ``numba.np.arraymath`` with its BLAS probe failing, unless it or SciPy's linear algebra is loaded."""
+@contextlib.contextmanager
+def _blas_probe_failing() -> Iterator[None]:
+    """While the block runs, an import of ``numba.np.arraymath`` finds its BLAS probe failing at once, without
+    importing ``scipy.linalg`` (nothing is changed if it or SciPy's linear algebra is loaded already)."""
     if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        yield
         return
     probe = "scipy.linalg.cython_blas"
-    sys.modules[probe] = None  # the probe's import fails at once, without importing scipy.linalg
+    sys.modules[probe] = None  # the probe's import fails at once
     try:
-        import numba.np.arraymath  # noqa: F401
+        yield
     finally:
-        del sys.modules[probe]
+        if sys.modules.get(probe, 0) is None:
+            del sys.modules[probe]
 
 
 def _refresh_without_scipy(refresh: Callable[[object], None]) -> Callable[[object], None]:
-    """``refresh`` of Numba's CPU target context, preceded by :func:`_load_numpy_support_without_scipy`."""
+    """``refresh`` of Numba's CPU target context with :func:`_blas_probe_failing`."""
 
     @functools.wraps(refresh)
     def refresh_registries(context: object) -> None:
-        _load_numpy_support_without_scipy()
-        refresh(context)
+        with _blas_probe_failing():
+            refresh(context)
 
     return refresh_registries
 
@@ -60,7 +64,7 @@ def _load_cached_with_runtime_only(cache: object, signature: object, target_cont
     """Numba's ``Cache.load_overload`` without its refresh of the registries: the runtime initialised (a cached
     kernel may allocate), then the cached kernel for ``signature`` rebuilt, or None if it is not cached."""
     rtsys.initialize(target_context)
-    with cache._guard_against_spurious_io_errors():
+    with cache._guard_against_spurious_io_errors(), _blas_probe_failing():  # a kernel's environment may import it
         return cache._load_overload(signature, target_context)
     return None  # the guard swallowed an I/O error (Windows): not cached, as Numba's own loader says
 

@@ -9,6 +9,7 @@ their sampled signals (:mod:`rlc.sim.keep`). The runner knows no law: a law eval
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -376,5 +377,5 @@ def period_metrics(reference, x, sigma, u, memory, max_abs_e):  # pragma: no cov
             partial[lane] += memory[index + lane] * memory[index + lane]
     for index in range(size - size % 4, size):
         partial[0] += memory[index] * memory[index]
-    memory_rms = np.sqrt(partial.sum() / size) if size else 0.0
-    return np.sqrt(square / sigma.shape[0]), peak, variation, memory_rms
+    memory_rms = math.sqrt((partial[0] + partial[1] + partial[2] + partial[3]) / size) if size else 0.0
+    return math.sqrt(square / sigma.shape[0]), peak, variation, memory_rms  # scalars: no NumPy reduction needed
