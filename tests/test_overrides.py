@@ -56,3 +56,12 @@ def test_a_set_to_a_case_the_config_lacks_is_refused_with_the_closest_case():
     with pytest.raises(ConfigError, match=r"cases\.paper-rest: no such case \(did you mean 'paper-reset'\?\)"):
         load(None, overrides=["cases.paper-rest.run.iterations=2"])
     assert load(None, overrides=["cases.paper-reset.run.iterations=2"]).cases["paper-reset"].run.iterations == 2
+
+
+def test_an_error_from_a_base_set_names_the_key_as_typed():
+    with pytest.raises(ConfigError) as caught:
+        load(None, overrides=["run.iteration=2"])
+    assert caught.value.path == "--set run.iteration (every case; first refused in 'paper-reset')"
+    assert caught.value.reason.startswith("unknown key (did you mean 'iterations'?)")
+    with pytest.raises(ConfigError, match=r"^cases\.reset\.run\.iterations: "):  # typed for one case: its path
+        load(None, overrides=["cases.reset.run.iterations=-2"])

@@ -10,13 +10,18 @@ collections scan only the objects of the work itself — shorter pauses in a lon
 price: the start-up's own garbage (for the paper experiment some 1,700 objects, ~0.4 MB) is frozen with the rest
 and kept for the life of the process; collecting it first would cost the 50 ms this saves.
 
-A process that did not start through the entry point (a test, a notebook) is never touched.
+A process that did not start through the entry point (a test, a notebook) is never touched. The module also
+notes when the command started (:data:`COMMAND_STARTED`), so that ``rlc run`` can say how long the whole command
+took, its imports included.
 """
 
 from __future__ import annotations
 
 import gc
+import time
 
+COMMAND_STARTED = time.perf_counter()
+"""When the command's process reached its first line of rlc (the entry point imports this module first), s."""
 _HELD = {"by_entry_point": False}
 
 

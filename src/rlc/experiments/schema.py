@@ -903,5 +903,22 @@ def load(path: str | Path | None = None, *, overrides: list[str] | None = None) 
     raw = default_raw() if path is None else read_toml(path)
     assignments = overrides or []
     _check_case_names(raw, assignments)
-    return resolve(apply_overrides(raw, assignments), overrides=base_overrides(assignments),
-                   base_dir=None if path is None else Path(path).resolve().parent)
+    overrides = base_overrides(assignments)
+    try:
+        return resolve(apply_overrides(raw, assignments), overrides=overrides,
+                       base_dir=None if path is None else Path(path).resolve().parent)
+    except ConfigError as error:
+        raise _as_typed(error, overrides) from None
+
+
+def _as_typed(error: ConfigError, overrides: list[tuple[list[str], Any]]) -> ConfigError:
+    """``error`` named by the ``--set`` key the user typed, where a base assignment (applied to every case) caused
+    it: ``--set run.iteration (every case): unknown key ...`` rather than a case's path they never wrote."""
+    parts = error.path.split(".")
+    if len(parts) < 3 or parts[0] != "cases":
+        return error
+    within = parts[2:]
+    for typed, _ in overrides:
+        if typed[0] != "cases" and within[:len(typed)] == typed:
+            return ConfigError(f"--set {'.'.join(within)} (every case; first refused in {parts[1]!r})", error.reason)
+    return error
