@@ -3,6 +3,7 @@ same numbers; a kernel compiled afterwards in the same process still gets the wh
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -56,3 +57,42 @@ def test_cached_kernels_load_without_the_registries_and_compiling_still_works():
     assert before_compiling == "False", "loading cached kernels refreshed Numba's registries"
     assert scipy_loaded == "False", "loading cached kernels imported SciPy's linear algebra"
     assert after_compiling == "True", "compiling a kernel did not refresh Numba's registries"
+
+
+USER_KERNELS = '''
+import numpy as np
+import rlc.jit  # noqa: F401 - rlc first, as a user's script that imports rlc would
+import numba
+
+@numba.vectorize(["float64(float64)"], cache=True)
+def eager(x):
+    return 2.0 * x + 1.0
+
+@numba.vectorize(cache=True)
+def dynamic(x):
+    return x * x
+
+@numba.njit(cache=True)
+def blas(a):
+    return np.dot(a, a)
+
+a = np.array([[1.0, 2.0], [3.0, 4.0]])
+assert np.array_equal(eager(np.arange(3.0)), [1.0, 3.0, 5.0])
+assert np.array_equal(dynamic(np.arange(3)), [0, 1, 4])
+assert np.array_equal(blas(a), a @ a)
+print(blas.stats.cache_hits.total() if hasattr(blas.stats.cache_hits, "total") else sum(blas.stats.cache_hits.values()))
+'''
+
+
+def test_a_users_cached_ufuncs_and_blas_kernels_load_again(tmp_path):
+    """``@vectorize(cache=True)`` lowers its wrapper after the load, which needs the registries: it keeps Numba's
+    own loading; a plain kernel that calls BLAS loads the lighter way and still finds BLAS."""
+    (tmp_path / "user_kernels.py").write_text(USER_KERNELS)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    hits = []
+    for _ in range(2):  # compiled and cached, then loaded
+        done = subprocess.run([sys.executable, "user_kernels.py"], cwd=tmp_path, env=env, capture_output=True,
+                              text=True, timeout=600)
+        assert done.returncode == 0, done.stderr
+        hits.append(int(done.stdout.split()[-1]))
+    assert hits == [0, 1]
