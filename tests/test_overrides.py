@@ -65,3 +65,10 @@ def test_an_error_from_a_base_set_names_the_key_as_typed():
     assert caught.value.reason.startswith("unknown key (did you mean 'iterations'?)")
     with pytest.raises(ConfigError, match=r"^cases\.reset\.run\.iterations: "):  # typed for one case: its path
         load(None, overrides=["cases.reset.run.iterations=-2"])
+
+
+def test_an_error_from_a_case_set_is_not_blamed_on_a_valid_base_set():
+    with pytest.raises(ConfigError, match=r"^cases\.reset\.run\.iterations: "):
+        load(None, overrides=["run.iterations=2", "cases.reset.run.iterations=-1"])
+    with pytest.raises(ConfigError, match=r"^cases\.nope: no such case"):  # a whole case table given on the line
+        load(None, overrides=["cases.nope={ run = { iterations = 2 } }"])

@@ -159,3 +159,32 @@ def test_the_shipped_studies_have_the_promised_size():
         assert set(scale) >= {"m2", "f_c", "f_v"}
         assert all(0.5 <= factor <= 1.5 for factor in scale.values())
     assert math.isclose(min(p.values["plant.true_scale.m2"] for p in payload.points), 0.5, abs_tol=0.02)
+
+
+SWEPT_CASE = """
+name = "s"
+[run]
+iterations = 3
+[cases.a.run]
+iterations = 4
+[sweep]
+case = "a"
+[sweep.grid]
+controller.beta_ff = [1.0, 2.0]
+"""
+
+
+def test_a_base_set_reaches_every_point_and_a_swept_key_or_an_unknown_case_is_refused(tmp_path):
+    """As in ``rlc run``: ``--set run.iterations=2`` wins over the case's own 4 in every point."""
+    from rlc.experiments.sweepconfig import load_sweep
+
+    path = tmp_path / "s.toml"
+    path.write_text(SWEPT_CASE)
+    study = load_sweep(path, overrides=["run.iterations=2"], build=False)
+    assert [case.run.iterations for case in study.cases.values()] == [2, 2]
+    assert sorted(case.controller.beta_ff for case in study.cases.values()) == [1.0, 2.0]
+    assert [case.run.iterations for case in load_sweep(path, build=False).cases.values()] == [4, 4]
+    with pytest.raises(ConfigError, match=r"^--set controller\.beta_ff: sets 'controller\.beta_ff', which the sweep"):
+        load_sweep(path, overrides=["controller.beta_ff=3"], build=False)
+    with pytest.raises(ConfigError, match=r"^cases\.b: no such case"):
+        load_sweep(path, overrides=["cases.b.run.iterations=2"], build=False)

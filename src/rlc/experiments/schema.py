@@ -755,13 +755,13 @@ def base_overrides(assignments: list[str]) -> list[tuple[list[str], Any]]:
     return out
 
 
-def _check_case_names(raw: dict[str, Any], assignments: list[str]) -> None:
-    """Every ``--set cases.<name>.…`` names a case of the config (a mistyped name would add a case of defaults)."""
+def check_case_names(raw: dict[str, Any], assignments: list[str]) -> None:
+    """Every ``--set cases.<name>…`` names a case of the config (a mistyped name would add a case of defaults)."""
     cases = raw.get("cases", {"main": {}})
     names = list(cases) if isinstance(cases, dict) else []
     for assignment in assignments:
         parts, _ = split_assignment(assignment)
-        if parts[0] == "cases" and len(parts) > 2 and names and parts[1] not in names:
+        if parts[0] == "cases" and len(parts) > 1 and names and parts[1] not in names:
             raise ConfigError(f"cases.{parts[1]}", f"no such case{_suggest(parts[1], names)}; the config's cases: "
                                                    f"{', '.join(names)} (a case is added in the config file)")
 
@@ -902,22 +902,24 @@ def load(path: str | Path | None = None, *, overrides: list[str] | None = None) 
     """
     raw = default_raw() if path is None else read_toml(path)
     assignments = overrides or []
-    _check_case_names(raw, assignments)
+    check_case_names(raw, assignments)
     overrides = base_overrides(assignments)
     try:
         return resolve(apply_overrides(raw, assignments), overrides=overrides,
                        base_dir=None if path is None else Path(path).resolve().parent)
     except ConfigError as error:
-        raise _as_typed(error, overrides) from None
+        raise as_typed(error, overrides) from None
 
 
-def _as_typed(error: ConfigError, overrides: list[tuple[list[str], Any]]) -> ConfigError:
+def as_typed(error: ConfigError, overrides: list[tuple[list[str], Any]]) -> ConfigError:
     """``error`` named by the ``--set`` key the user typed, where a base assignment (applied to every case) caused
     it: ``--set run.iteration (every case): unknown key ...`` rather than a case's path they never wrote."""
     parts = error.path.split(".")
     if len(parts) < 3 or parts[0] != "cases":
         return error
     within = parts[2:]
+    if any(typed[:2] == parts[:2] and parts[:len(typed)] == typed for typed, _ in overrides):
+        return error  # a --set of this case's own key is the later one: the case's path is what was typed
     for typed, _ in overrides:
         if typed[0] != "cases" and within[:len(typed)] == typed:
             return ConfigError(f"--set {'.'.join(within)} (every case; first refused in {parts[1]!r})", error.reason)

@@ -32,8 +32,8 @@ import numpy as np
 from pydantic import ValidationError
 
 from rlc.experiments.build import build_case
-from rlc.experiments.schema import (CaseConfig, ConfigError, ExperimentConfig, _suggest, apply_overrides, read_toml,
-                                   resolve, set_key)
+from rlc.experiments.schema import (CaseConfig, ConfigError, ExperimentConfig, _suggest, apply_overrides, as_typed,
+                                   base_overrides, check_case_names, read_toml, resolve, set_key)
 from rlc.experiments.sweepschema import (DISTRIBUTIONS, Choice, LogUniform, Normal, Scalar, SweepSection, Uniform,
                                          check_values)
 
@@ -201,9 +201,23 @@ def _point_error(error: ConfigError, case_name: str, section: SweepSection, over
     return ConfigError(error.path, f"{error.reason} (at the sweep point {shown})")
 
 
-def resolve_sweep(raw: dict[str, Any], *, build: bool = True) -> Sweep:
+def _refuse_swept_overrides(section: SweepSection, overrides: list[tuple[list[str], Any]]) -> None:
+    """A ``--set`` of a key the sweep varies would override every point's value: refused, naming both."""
+    swept = {*section.grid, *section.random, *(key for d in section.random.values() for key in d.also)}
+    for parts, _ in overrides:
+        typed = ".".join(parts[2:] if parts[0] == "cases" else parts)
+        clash = next((key for key in sorted(swept) if key == typed or key.startswith(typed + ".")
+                      or typed.startswith(key + ".")), None)
+        if clash is not None:
+            raise ConfigError(f"--set {'.'.join(parts)}", f"sets {clash!r}, which the sweep varies: give its values "
+                                                         "in [sweep]")
+
+
+def resolve_sweep(raw: dict[str, Any], *, build: bool = True, overrides: list[tuple[list[str], Any]] | None = None
+                  ) -> Sweep:
     """Validate a raw sweep config: the experiment, the ``[sweep]`` table and every point (built as well,
-    unless ``build`` is false).
+    unless ``build`` is false). ``overrides``: the ``--set`` assignments applied to every case over its own values
+    (:func:`~rlc.experiments.schema.base_overrides`).
 
     Raises
     ------
@@ -214,7 +228,8 @@ def resolve_sweep(raw: dict[str, Any], *, build: bool = True) -> Sweep:
         raise ConfigError("sweep", "a sweep config needs a [sweep] table with grid and/or random keys")
     rest = {name: value for name, value in raw.items() if name != "sweep"}
     section = _section(raw["sweep"])
-    experiment = resolve(rest)
+    _refuse_swept_overrides(section, overrides or [])
+    experiment = resolve(rest, overrides=overrides or [])
     names = list(experiment.cases)
     case_name = section.case if section.case is not None else names[0]
     if section.case is None and len(names) > 1:
@@ -232,16 +247,16 @@ def resolve_sweep(raw: dict[str, Any], *, build: bool = True) -> Sweep:
     template = Sweep(experiment, case_name, section, (), {})
     for values in _points(section):
         point = Point("", values)
-        overrides = template.overrides(point)
+        values_set = template.overrides(point)
         override = copy.deepcopy(case_raw)
-        for path, value in overrides.items():
+        for path, value in values_set.items():
             set_key(override, path, copy.deepcopy(value))
         try:
-            case = resolve({**top, "cases": {case_name: override}}).cases[case_name]
+            case = resolve({**top, "cases": {case_name: override}}, overrides=overrides or []).cases[case_name]
             if build:
                 build_case(case_name, case, seed=experiment.seed)
         except ConfigError as error:
-            raise _point_error(error, case_name, section, overrides) from None
+            raise _point_error(error, case_name, section, values_set) from None
         digest = point_id(values)
         count = occurrences.get(digest, 0)
         occurrences[digest] = count + 1
@@ -252,5 +267,14 @@ def resolve_sweep(raw: dict[str, Any], *, build: bool = True) -> Sweep:
 
 
 def load_sweep(path: str | Path, *, overrides: list[str] | None = None, build: bool = True) -> Sweep:
-    """Read, override (``--set``) and validate a sweep config."""
-    return resolve_sweep(apply_overrides(read_toml(path), overrides or []), build=build)
+    """Read, override (``--set``) and validate a sweep config. As for an experiment, a base ``--set``
+    (``run.iterations=2``) applies over the case's own value, and one to a case must name a case of the config; a
+    key the sweep varies is refused (its values are the ``[sweep]`` table's)."""
+    raw = read_toml(path)
+    assignments = overrides or []
+    check_case_names(raw, assignments)
+    base = base_overrides(assignments)
+    try:
+        return resolve_sweep(apply_overrides(raw, assignments), build=build, overrides=base)
+    except ConfigError as error:
+        raise as_typed(error, base) from None
