@@ -26,6 +26,7 @@ def _case(errors, torques, *, epsilon=0.05, status="completed"):
     ([0.0899, 0.0315, 0.0302], [16.8, 29, 30], "converging"),  # a short healthy run: the memory fills at first
     ([0.09, 0.03], [16.8, 29], "converging"),
     ([0.09, 0.03, 0.02, 0.02, 0.02, 0.02], [16.8, 29, 30, 30, 31, 30], "converging"),
+    ([0.09, 0.03, 0.02, 0.02], [16.8, 29, 30, 400], "losing convergence (torque rising)"),  # short, but 13x
 ])
 def test_verdict(errors, torques, expected):
     assert verdict(_case(errors, torques)) == expected
@@ -130,5 +131,12 @@ def test_the_memory_plot_reads_why_v_differs_from_gamma():
     shared = 0.4 * gamma + 2.0  # learned, smooth, but not γ: another entry took the rest
     assert "nearly proportional columns" in memory_reading(gamma, shared, zero, literal=False)
     rough = gamma + 3.0 * np.sign(np.sin(2 * np.pi * 200 * t))  # a 200 Hz square wave γ lacks
-    assert "high-frequency growth" in memory_reading(gamma, rough, zero, literal=True)
-    assert "nearly proportional" in memory_reading(gamma, rough, zero, literal=False)  # only the literal law's
+    reading = memory_reading(gamma, rough, zero, literal=True)
+    assert "the literal law's high-frequency growth" in reading
+    smoothed = int(reading.split(", ")[1].split("%")[0])
+    assert smoothed <= 15, reading  # smoothed, v is nearly γ again: the roughness is most of the difference
+    assert "high-frequency content γ lacks" in memory_reading(gamma, rough, zero, literal=False)
+    both = 0.4 * gamma + 2.0 + 3.0 * np.sign(np.sin(2 * np.pi * 200 * t))  # off at low frequency too
+    reading = memory_reading(gamma, both, zero, literal=True)
+    assert int(reading.split(", ")[1].split("%")[0]) > 50 and "possibly shared" in reading, reading
+    assert reading.endswith("the literal law's high-frequency growth on top")

@@ -183,10 +183,17 @@ def memory_reading(gamma: np.ndarray, learned: np.ndarray, initial: np.ndarray, 
     moved = _rms(learned - initial) / scale
     if moved < 0.2:
         return f"v {off:.0%} off γ: barely learned ({moved:.0%} of γ), the task hardly excites it"
+    shared = "possibly shared with entries of nearly proportional columns of A"
     roughness = _rms(np.diff(learned)) / max(_rms(np.diff(gamma)), 1e-12 * scale)
-    if literal and roughness > 5.0:
-        return f"v {off:.0%} off γ: the literal law's high-frequency growth ({roughness:.0f}× γ's roughness)"
-    return f"v {off:.0%} off γ: shared with entries of nearly proportional columns of A"
+    if roughness <= 5.0:
+        return f"v {off:.0%} off γ: {shared}"
+    width = max(3, learned.size // 50)  # a moving average over 2 % of the period keeps γ's own shape
+    smooth = np.convolve(np.pad(learned, width // 2, mode="edge"), np.ones(width) / width, mode="valid")
+    smooth_off = _rms(smooth[:learned.size] - gamma) / scale
+    cause = "the literal law's high-frequency growth" if literal else "high-frequency content γ lacks"
+    if smooth_off <= 0.5 * off:
+        return f"v {off:.0%} off γ, {smooth_off:.0%} once smoothed: {cause} ({roughness:.0f}× γ's roughness)"
+    return f"v {off:.0%} off γ, {smooth_off:.0%} once smoothed: {shared}; {cause} on top"
 
 
 def plot_memory(case: str, data: dict, folder: Path) -> Path | None:
@@ -211,7 +218,7 @@ def plot_memory(case: str, data: dict, folder: Path) -> Path | None:
         axis.plot(t, memory[:, column], label="learned v")
         name = names[column] if column < len(names) else f"entry {column}"
         reading = memory_reading(gamma[:, column], memory[:, column], initial[:, column], literal=literal)
-        axis.set_title(f"γ[{column}] = {name}\n{reading}", fontsize=8)
+        axis.set_title("\n".join([f"γ[{column}] = {name}", *textwrap.wrap(reading, 62)]), fontsize=8)
         axis.set_xlabel("t within the period (s)")
         axis.grid(True, alpha=0.3)
         axis.legend(fontsize=8)

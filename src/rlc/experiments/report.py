@@ -16,10 +16,8 @@ ERROR_RISE = 2.0
 """The last error above this many times the best one (and above the noise floor) is rising error."""
 TORQUE_RISE = 1.5
 """The last max |u| above this many times the median of the first half of the history after its first iteration
-is rising torque."""
-TORQUE_HISTORY = 5
-"""Iterations a case needs before its torque is judged: the first iteration runs on an empty memory, so the torque
-always grows once the learned feedforward comes in (the paper's arm: 16.8 → 29 N·m from iteration 0 to 1)."""
+is rising torque. The first iteration is left out: it runs on an empty memory, so the torque always grows once the
+learned feedforward comes in (the paper's arm: 16.8 → 29 N·m from iteration 0 to 1)."""
 NOISE_FLOOR = 1e-3
 """Changes of the error below this fraction of ε do not count as rising."""
 
@@ -29,9 +27,8 @@ def verdict(data: dict) -> str:
 
     ``diverged`` / ``interrupted`` for a case that did not complete; else ``losing convergence (error rising |
     torque rising | error and torque rising)`` whenever the last error exceeds twice the best (beyond a noise
-    floor of 1e-3 ε) or, in a history of 5 iterations or more, the last max |u| exceeds 1.5 times the median max
-    |u| of the first half of the iterations after the first — whatever the error is against ε; else ``converging``
-    (last error below ε) or ``not below ε``.
+    floor of 1e-3 ε) or the last max |u| exceeds 1.5 times the median max |u| of the first half of the iterations
+    after the first — whatever the error is against ε; else ``converging`` (last error below ε) or ``not below ε``.
     """
     attrs, m = data["attrs"], data["metrics"]
     if attrs["status"] != "completed":
@@ -45,7 +42,7 @@ def verdict(data: dict) -> str:
     error_rising = last > ERROR_RISE * best and last - best > NOISE_FLOOR * epsilon
     u = m["max_abs_u"]
     settled = u[1: 1 + max(1, (len(u) - 1) // 2)]  # the first half after the memory-less first iteration
-    torque_rising = len(u) >= TORQUE_HISTORY and u[-1] > TORQUE_RISE * float(np.median(settled))
+    torque_rising = len(u) > 2 and u[-1] > TORQUE_RISE * float(np.median(settled))
     rising = [what for what, flag in (("error", error_rising), ("torque", torque_rising)) if flag]
     if rising:
         return f"losing convergence ({' and '.join(rising)} rising)"
