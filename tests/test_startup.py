@@ -205,3 +205,25 @@ def test_without_fork_the_worker_draws_the_case_and_then_the_summary_page(saved_
     with pytest.raises(FiguresFailed) as raised:
         figures._draw_last_case_and_summary(case, (str(saved_run), ["missing"], str(tmp_path)))
     assert raised.value.failures[0].startswith("the summary page: RecordError")
+
+
+def test_the_run_says_how_long_the_whole_command_took_only_where_it_knows(tmp_path, monkeypatch):
+    import re
+
+    from typer.testing import CliRunner
+
+    from rlc import startup
+    from rlc.cli import app
+
+    config = tmp_path / "one.toml"
+    config.write_text('name = "one"\n[run]\niterations = 1\n')
+    done = subprocess.run([str(Path(sys.executable).with_name("rlc")), "run", str(config), "--out",
+                           str(tmp_path / "a"), "--quiet", "--figures", "none"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    run, command = map(float, re.search(r"finished in ([\d.]+) s \(([\d.]+) s since the command started\)",
+                                        done.stderr).groups())
+    assert command >= run + 0.1  # the imports and checks before the cases count too
+    monkeypatch.setitem(startup._HELD, "command_started", None)  # as in a process the entry point did not start
+    result = CliRunner().invoke(app, ["run", str(config), "--out", str(tmp_path / "b"), "--quiet", "--figures",
+                                      "none"])
+    assert result.exit_code == 0 and "finished in" in result.output and "since the command" not in result.output

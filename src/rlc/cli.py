@@ -27,7 +27,7 @@ import typer
 
 from rlc import __version__
 from rlc.cli_robot import memory_app, robot_app
-from rlc.startup import COMMAND_STARTED, release_collection
+from rlc.startup import command_started, release_collection
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Robust learning control (Xu, Viswanathan & Qu 2000): run experiments, plot results.")
@@ -311,8 +311,9 @@ def _run_experiment(experiment, setups, folder: Path, *, resume, anyway, overwri
                               drawer=drawer)
 
     outcome = _run_with_progress(work, quiet, _units(setups))
-    now = time.perf_counter()
-    _say(f"finished in {now - started:.1f} s ({now - COMMAND_STARTED:.1f} s since the command started)")
+    now, command = time.perf_counter(), command_started()
+    since = f" ({now - command:.1f} s since the command started)" if command is not None else ""
+    _say(f"finished in {now - started:.1f} s{since}")
     return outcome
 
 

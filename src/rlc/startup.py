@@ -11,7 +11,7 @@ price: the start-up's own garbage (for the paper experiment some 1,700 objects, 
 and kept for the life of the process; collecting it first would cost the 50 ms this saves.
 
 A process that did not start through the entry point (a test, a notebook) is never touched. The module also
-notes when the command started (:data:`COMMAND_STARTED`), so that ``rlc run`` can say how long the whole command
+notes when the command started (:func:`command_started`), so that ``rlc run`` can say how long the whole command
 took, its imports included.
 """
 
@@ -20,13 +20,13 @@ from __future__ import annotations
 import gc
 import time
 
-COMMAND_STARTED = time.perf_counter()
-"""When the command's process reached its first line of rlc (the entry point imports this module first), s."""
-_HELD = {"by_entry_point": False}
+_IMPORTED = time.perf_counter()
+_HELD = {"by_entry_point": False, "command_started": None}
 
 
 def hold_collection() -> None:
     """Stop garbage collection for the start-up (the command's entry point calls this first)."""
+    _HELD["command_started"] = _IMPORTED  # the entry point imported this module before anything else of rlc
     if gc.isenabled():
         gc.disable()
         _HELD["by_entry_point"] = True
@@ -39,3 +39,9 @@ def release_collection() -> None:
         _HELD["by_entry_point"] = False
         gc.freeze()
         gc.enable()
+
+
+def command_started() -> float | None:
+    """``time.perf_counter()`` when the ``rlc`` command's process began importing rlc; None in a process that did
+    not start through the entry point (a test invoking the CLI, a notebook)."""
+    return _HELD["command_started"]
