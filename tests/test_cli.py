@@ -41,16 +41,20 @@ run = { mode = "repetitive", iterations = 3 }
 """
 
 
-@pytest.fixture(scope="module")
-def small_run(tmp_path_factory) -> tuple[Path, Path]:
-    folder = tmp_path_factory.mktemp("cli")
+def run_small(folder: Path, *, figures: str) -> tuple[Path, Path]:
+    """The SMALL experiment run by the command in ``folder``: (its config, its output folder)."""
     config = folder / "small.toml"
     config.write_text(SMALL)
     out = folder / "out"
-    done = subprocess.run([RLC, "run", str(config), "--out", str(out), "--quiet", "--figures", "all"],
+    done = subprocess.run([RLC, "run", str(config), "--out", str(out), "--quiet", "--figures", figures],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     return config, out
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory) -> tuple[Path, Path]:
+    return run_small(tmp_path_factory.mktemp("cli"), figures="all")
 
 
 def test_run_writes_every_file(small_run):
@@ -347,12 +351,7 @@ def test_figure_progress_counts_figures_as_the_phase_line_does(small_run, tmp_pa
 
 
 def test_resume_without_a_config_continues_the_saved_runs_own(tmp_path):
-    config = tmp_path / "small.toml"
-    config.write_text(SMALL)
-    out = tmp_path / "out"
-    first = subprocess.run([RLC, "run", str(config), "--out", str(out), "--quiet", "--figures", "none"],
-                           capture_output=True, text=True)
-    assert first.returncode == 0, first.stderr
+    _, out = run_small(tmp_path, figures="none")
     again = subprocess.run([RLC, "run", "--resume", str(out), "--set", "run.iterations=2", "--quiet", "--figures",
                             "none"], capture_output=True, text=True)
     assert again.returncode == 0, again.stderr
