@@ -28,6 +28,21 @@ def test_continuing_a_run_equals_running_on(paper_plant, paper_partition, paper_
     np.testing.assert_allclose(tail.memory, whole.memory, rtol=1e-12, atol=1e-13)
 
 
+def test_a_resumed_run_keeps_what_one_run_of_its_whole_history_would(paper_plant, paper_partition,
+                                                                       paper_trajectory):
+    """Resuming a 20-iteration run for 3 more keeps the signals the 23-iteration run's policy keeps among
+    iterations 20–22 (its last), not all three: repeated short resumes, as on a robot, stay within the budget."""
+    from rlc.sim.keep import KeepEvery, KeepLogSpaced
+
+    for keep in (KeepLogSpaced(8), KeepEvery(4)):
+        common = dict(controller=RLCGains(), mode="reset", keep=keep)
+        head = simulate(paper_plant, paper_partition, paper_trajectory, iterations=20, **common)
+        tail = simulate(paper_plant, paper_partition, paper_trajectory, iterations=3, **common,
+                        start=RunStart(memory=head.memory, iteration=20))
+        whole = simulate(paper_plant, paper_partition, paper_trajectory, iterations=23, **common)
+        assert tail.kept == [i for i in whole.kept if i >= 20] and 22 in tail.kept and len(tail.kept) < 3, keep
+
+
 def test_interruption_keeps_completed_iterations(paper_plant, paper_partition, paper_trajectory):
     def stop_after_three(i, metrics):
         if i == 2:

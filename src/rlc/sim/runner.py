@@ -196,7 +196,9 @@ def simulate(
     engine : {"compiled", "reference"}
         The compiled loop or the plain-Python reference loop.
     keep : KeepPolicy
-        Which iterations keep their sampled signals (every one by default).
+        Which iterations keep their sampled signals (every one by default), judged by their number in the whole
+        history: a run resumed at ``start.first`` keeps what one run of all ``start.first + iterations`` would
+        from then on, so repeated short resumes do not keep every iteration they add.
     on_iteration : callable, optional
         Called after each iteration as ``on_iteration(i, metrics_of_iteration_i)``.
 
@@ -314,7 +316,8 @@ def simulate(
             completed_memory = law.memory.copy()
             state = logs.x[n_samples].copy()
             snapshots[len(rows) + 1] = (completed_memory, state)
-            if keep.keeps(i - first, iterations):  # the trial takes the logs; the next period writes new ones
+            if keep.keeps(i, first + iterations):  # of the whole history: a resumed run keeps as one run would
+                # (the trial takes the logs; the next period writes new ones)
                 result.trials.append(Trial(t0 + sample_times, logs.x, logs.sigma, logs.u, memory_before, reference))
                 result.kept.append(i)
                 logs = new_logs() if i + 1 < first + iterations else None
