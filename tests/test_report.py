@@ -27,6 +27,8 @@ def _case(errors, torques, *, epsilon=0.05, status="completed"):
     ([0.09, 0.03], [16.8, 29], "converging"),
     ([0.09, 0.03, 0.02, 0.02, 0.02, 0.02], [16.8, 29, 30, 30, 31, 30], "converging"),
     ([0.09, 0.03, 0.02, 0.02], [16.8, 29, 30, 400], "losing convergence (torque rising)"),  # short, but 13x
+    ([0.134, 0.092, 0.066, 0.0477], [10.69, 17.2, 23.9, 27.83], "converging"),  # a slow learner, error at best
+    ([0.09, 0.03, 0.02, 0.03], [16.8, 20, 21, 35], "losing convergence (torque rising)"),  # 1.75x, error off best
 ])
 def test_verdict(errors, torques, expected):
     assert verdict(_case(errors, torques)) == expected

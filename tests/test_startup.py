@@ -27,7 +27,7 @@ def collector():
     enabled = gc.isenabled()
     yield
     gc.unfreeze()
-    startup._HELD["by_entry_point"] = False
+    startup._HELD.update(by_entry_point=False, command_started=None)
     (gc.enable if enabled else gc.disable)()
 
 

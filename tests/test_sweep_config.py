@@ -188,3 +188,6 @@ def test_a_base_set_reaches_every_point_and_a_swept_key_or_an_unknown_case_is_re
         load_sweep(path, overrides=["controller.beta_ff=3"], build=False)
     with pytest.raises(ConfigError, match=r"^cases\.b: no such case"):
         load_sweep(path, overrides=["cases.b.run.iterations=2"], build=False)
+    path.write_text(SWEPT_CASE.replace("[cases.a.run]", "[cases.b]\n[cases.a.run]"))  # b is not swept
+    study = load_sweep(path, overrides=["cases.b.controller.beta_ff=3"], build=False)
+    assert study.experiment.cases["b"].controller.beta_ff == 3.0

@@ -187,9 +187,12 @@ def memory_reading(gamma: np.ndarray, learned: np.ndarray, initial: np.ndarray, 
     roughness = _rms(np.diff(learned)) / max(_rms(np.diff(gamma)), 1e-12 * scale)
     if roughness <= 5.0:
         return f"v {off:.0%} off γ: {shared}"
-    width = max(3, learned.size // 50)  # a moving average over 2 % of the period keeps γ's own shape
-    smooth = np.convolve(np.pad(learned, width // 2, mode="edge"), np.ones(width) / width, mode="valid")
-    smooth_off = _rms(smooth[:learned.size] - gamma) / scale
+    width = max(3, learned.size // 50)  # a moving average over 2 % of the period, applied to both
+
+    def smooth(values: np.ndarray) -> np.ndarray:
+        return np.convolve(np.pad(values, width // 2, mode="edge"), np.ones(width) / width, mode="valid")[:values.size]
+
+    smooth_off = _rms(smooth(learned) - smooth(gamma)) / scale
     cause = "the literal law's high-frequency growth" if literal else "high-frequency content γ lacks"
     if smooth_off <= 0.5 * off:
         return f"v {off:.0%} off γ, {smooth_off:.0%} once smoothed: {cause} ({roughness:.0f}× γ's roughness)"

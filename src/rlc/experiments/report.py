@@ -16,8 +16,13 @@ ERROR_RISE = 2.0
 """The last error above this many times the best one (and above the noise floor) is rising error."""
 TORQUE_RISE = 1.5
 """The last max |u| above this many times the median of the first half of the history after its first iteration
-is rising torque. The first iteration is left out: it runs on an empty memory, so the torque always grows once the
+is rising torque, unless the error is still at its best (a slow learner's torque grows while its feedforward
+builds up). The first iteration is left out: it runs on an empty memory, so the torque always grows once the
 learned feedforward comes in (the paper's arm: 16.8 → 29 N·m from iteration 0 to 1)."""
+TORQUE_SPIKE = 3.0
+"""The last max |u| above this many times that median is rising torque whatever the error does."""
+AT_BEST = 1.05
+"""A last error within this factor of the best one is still at its best."""
 NOISE_FLOOR = 1e-3
 """Changes of the error below this fraction of ε do not count as rising."""
 
@@ -27,8 +32,9 @@ def verdict(data: dict) -> str:
 
     ``diverged`` / ``interrupted`` for a case that did not complete; else ``losing convergence (error rising |
     torque rising | error and torque rising)`` whenever the last error exceeds twice the best (beyond a noise
-    floor of 1e-3 ε) or the last max |u| exceeds 1.5 times the median max |u| of the first half of the iterations
-    after the first — whatever the error is against ε; else ``converging`` (last error below ε) or ``not below ε``.
+    floor of 1e-3 ε), or the last max |u| exceeds 1.5 times the median max |u| of the first half of the iterations
+    after the first while the error is no longer at its best (within 5 %), or 3 times that median at any rate —
+    whatever the error is against ε; else ``converging`` (last error below ε) or ``not below ε``.
     """
     attrs, m = data["attrs"], data["metrics"]
     if attrs["status"] != "completed":
@@ -41,8 +47,10 @@ def verdict(data: dict) -> str:
     best, last = worst[best_index], worst[-1]
     error_rising = last > ERROR_RISE * best and last - best > NOISE_FLOOR * epsilon
     u = m["max_abs_u"]
-    settled = u[1: 1 + max(1, (len(u) - 1) // 2)]  # the first half after the memory-less first iteration
-    torque_rising = len(u) > 2 and u[-1] > TORQUE_RISE * float(np.median(settled))
+    torque_rising = False
+    if len(u) > 2:
+        settled = float(np.median(u[1: 1 + (len(u) - 1) // 2]))  # the first half after the memory-less first
+        torque_rising = u[-1] > TORQUE_SPIKE * settled or (u[-1] > TORQUE_RISE * settled and last > AT_BEST * best)
     rising = [what for what, flag in (("error", error_rising), ("torque", torque_rising)) if flag]
     if rising:
         return f"losing convergence ({' and '.join(rising)} rising)"

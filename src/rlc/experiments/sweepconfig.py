@@ -201,10 +201,13 @@ def _point_error(error: ConfigError, case_name: str, section: SweepSection, over
     return ConfigError(error.path, f"{error.reason} (at the sweep point {shown})")
 
 
-def _refuse_swept_overrides(section: SweepSection, overrides: list[tuple[list[str], Any]]) -> None:
-    """A ``--set`` of a key the sweep varies would override every point's value: refused, naming both."""
+def _refuse_swept_overrides(section: SweepSection, overrides: list[tuple[list[str], Any]], case_name: str) -> None:
+    """A ``--set`` of a key the sweep varies (in the base or the swept case ``case_name``) would override every
+    point's value: refused, naming both."""
     swept = {*section.grid, *section.random, *(key for d in section.random.values() for key in d.also)}
     for parts, _ in overrides:
+        if parts[0] == "cases" and parts[1] != case_name:
+            continue  # another case's key: not swept
         typed = ".".join(parts[2:] if parts[0] == "cases" else parts)
         clash = next((key for key in sorted(swept) if key == typed or key.startswith(typed + ".")
                       or typed.startswith(key + ".")), None)
@@ -228,10 +231,10 @@ def resolve_sweep(raw: dict[str, Any], *, build: bool = True, overrides: list[tu
         raise ConfigError("sweep", "a sweep config needs a [sweep] table with grid and/or random keys")
     rest = {name: value for name, value in raw.items() if name != "sweep"}
     section = _section(raw["sweep"])
-    _refuse_swept_overrides(section, overrides or [])
     experiment = resolve(rest, overrides=overrides or [])
     names = list(experiment.cases)
     case_name = section.case if section.case is not None else names[0]
+    _refuse_swept_overrides(section, overrides or [], case_name)
     if section.case is None and len(names) > 1:
         raise ConfigError("sweep.case", f"the config has cases {names}: name the one to sweep")
     if case_name not in experiment.cases:

@@ -22,7 +22,8 @@ class KeepPolicy(abc.ABC):
 
     @abc.abstractmethod
     def keeps(self, index: int, total: int) -> bool:
-        """Whether iteration ``index`` (0-based within the run) of ``total`` is kept."""
+        """Whether iteration ``index`` of ``total`` is kept: both count the whole history, so for a run resumed at
+        iteration F for n more, ``index`` runs from F to F + n − 1 and ``total`` is F + n."""
 
 
 @dataclass(frozen=True)
