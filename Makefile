@@ -8,7 +8,7 @@ SIM_VENV := .venv-franka-sim
 SIM_STAMP := $(SIM_VENV)/.installed
 SIM_MODEL := $(SIM_VENV)/model/fr3_arm.xml
 
-.PHONY: run test bench clean franka-sim
+.PHONY: run test bench clean franka-sim bytecode
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=..." >&2; exit 2; }
@@ -29,14 +29,20 @@ $(SIM_STAMP): tools/franka_sim/requirements.txt tools/franka_sim/prepare_model.p
 franka-sim: $(SIM_STAMP)
 	$(SIM_VENV)/bin/python tools/franka_sim/serve.py --model $(SIM_MODEL)
 
-run: $(STAMP)
+# rlc's own bytecode, compiled ahead: where PYTHONDONTWRITEBYTECODE is set (as in many containers) Python would
+# otherwise compile every rlc module from source in every command (0.06 s of `rlc run`, 0.17 s of CPU with its
+# figure worker). Up-to-date files are skipped; an edited one is compiled again here.
+bytecode: $(STAMP)
+	$(BIN)/python -m compileall -q src
+
+run: $(STAMP) bytecode
 	$(BIN)/rlc run --out runs/paper --overwrite
 
-test: $(STAMP) $(SIM_STAMP)
+test: $(STAMP) $(SIM_STAMP) bytecode
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not arm"
 	$(BIN)/python -m pytest -q -m arm
 
-bench: $(STAMP)
+bench: $(STAMP) bytecode
 	$(BIN)/python benchmarks/bench_loop.py
 	$(BIN)/python benchmarks/bench_panda.py
 	$(BIN)/python benchmarks/bench_sweep.py
