@@ -142,3 +142,13 @@ def test_the_memory_plot_reads_why_v_differs_from_gamma():
     reading = memory_reading(gamma, both, zero, literal=True)
     assert int(reading.split(", ")[1].split("%")[0]) > 50 and "possibly shared" in reading, reading
     assert reading.endswith("the literal law's high-frequency growth on top")
+
+
+def test_the_inequality_is_named_by_the_plant_the_case_ran():
+    import json
+
+    from rlc.experiments.report import inequality
+
+    assert inequality({"case_config": json.dumps({"plant": {"kind": "normal_form"}})}) == "27"  # eq. (27), Sec. 5
+    assert inequality({"case_config": json.dumps({"plant": {"kind": "two_link"}})}) == "19"
+    assert inequality({}) == "19"  # a record saved without its config: the manipulator's

@@ -108,6 +108,15 @@ def _bad_input_errors() -> tuple[type[BaseException], ...]:
     return ConfigError, RLCError
 
 
+@contextlib.contextmanager
+def _bad_input() -> Iterator[None]:
+    """Bad input (a config error, say) raised in the block becomes its one-line message and exit 2."""
+    try:
+        yield
+    except _bad_input_errors() as error:
+        raise _fail(str(error)) from None
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"rlc {__version__}")
@@ -124,19 +133,8 @@ def main(
 def _load(config: Path | None, assignments: list[str]):
     from rlc.experiments.schema import load
 
-    try:
+    with _bad_input():
         return load(config, overrides=assignments)
-    except _bad_input_errors() as error:
-        raise _fail(str(error)) from None
-
-
-@contextlib.contextmanager
-def _bad_input() -> Iterator[None]:
-    """Bad input (a config error, say) raised in the block becomes its one-line message and exit 2."""
-    try:
-        yield
-    except _bad_input_errors() as error:
-        raise _fail(str(error)) from None
 
 
 def _config_kind(config: Path | None) -> str:
@@ -154,10 +152,8 @@ def _config_kind(config: Path | None) -> str:
 def _validate(experiment):
     from rlc.experiments.execute import validate
 
-    try:
+    with _bad_input():
         return validate(experiment)
-    except _bad_input_errors() as error:
-        raise _fail(str(error)) from None
 
 
 def _progress_bar(quiet: bool):
@@ -209,10 +205,8 @@ def _gain_checks(setups, *, strict: bool, show: bool) -> None:
 
     warned = False
     for name, setup in setups.items():
-        try:
+        with _bad_input():
             check = check_case(name, setup)
-        except _bad_input_errors() as error:
-            raise _fail(str(error)) from None
         if show:
             typer.echo(check.line)
         for warning in check.warnings:
@@ -230,10 +224,8 @@ def _units(setups) -> dict[str, str]:
 def _plan(experiment, setups, resume: Path | None, anyway: bool):
     from rlc.experiments.execute import plan_cases
 
-    try:
+    with _bad_input():
         return plan_cases(experiment, setups, resume, anyway=anyway)
-    except _bad_input_errors() as error:
-        raise _fail(str(error)) from None
 
 
 def _print_plan(experiment, plans) -> None:
@@ -360,11 +352,9 @@ def compare(
     from rlc.experiments.engine import EngineError, EngineOptions
     from rlc.experiments.execute import run_cases
 
-    try:
+    with _bad_input():
         comparison = load_comparison(config, overrides=assignments)
         options = EngineOptions(workers=workers, scheduler=scheduler)
-    except _bad_input_errors() as error:
-        raise _fail(str(error)) from None
     setups = _validate(comparison.config)
     release_collection()
     folder = out if out is not None else Path("runs") / comparison.config.name
@@ -420,11 +410,9 @@ def sweep(
 
     if resume is not None and out is not None and out.resolve() != resume.resolve():
         raise _fail(f"--resume {resume} continues that folder: drop --out {out} or give the same folder")
-    try:
+    with _bad_input():
         study = load_sweep(config, overrides=assignments)
         options = EngineOptions(workers=workers, scheduler=scheduler)
-    except _bad_input_errors() as error:
-        raise _fail(str(error)) from None
     folder = resume if resume is not None else out if out is not None else Path("runs") / study.experiment.name
     release_collection()
     try:

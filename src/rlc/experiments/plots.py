@@ -8,7 +8,6 @@ all cases.
 
 from __future__ import annotations
 
-import json
 import math
 import textwrap
 from pathlib import Path
@@ -21,6 +20,7 @@ import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rlc.atomic import atomic_path  # noqa: E402
+from rlc.experiments.report import case_config, inequality  # noqa: E402
 from rlc.experiments.storage import read_case  # noqa: E402
 
 PAPER_FIGURES = {"reset": "Figures 1–2", "repetitive": "Figures 3–4"}
@@ -212,7 +212,7 @@ def plot_memory(case: str, data: dict, folder: Path) -> Path | None:
         return None
     names = list(attrs.get("parameter_names") or [])
     initial = data["memory"][0] if len(data.get("memory", ())) else np.zeros_like(memory)
-    literal = _case_config(attrs).get("controller", {}).get("learning_law") == "literal"
+    literal = case_config(attrs).get("controller", {}).get("learning_law") == "literal"
     t = np.arange(gamma.shape[0]) * attrs["sample_period_s"]
     figure, axes = plt.subplots(1, varying.size, figsize=(4.2 * varying.size, 3.8), squeeze=False,
                                 layout="constrained")
@@ -232,18 +232,6 @@ def plot_memory(case: str, data: dict, folder: Path) -> Path | None:
     return _save(figure, folder / f"{case}_memory.png")
 
 
-def _case_config(attrs: dict) -> dict:
-    """The case's config as saved with its record (empty for a record without one)."""
-    text = attrs.get("case_config")
-    return json.loads(text) if text else {}
-
-
-def _inequality(attrs: dict) -> str:
-    """The paper's number of the inequality ΔE_i is bounded by: (19) for a manipulator, (27) for a normal-form
-    system."""
-    return "27" if _case_config(attrs).get("plant", {}).get("kind") == "normal_form" else "19"
-
-
 def _input_word(attrs: dict) -> str:
     """``input torque`` when every input is a torque (N·m), else ``input``."""
     return "input torque" if set(attrs["input_units"]) == {"N·m"} else "input"
@@ -260,8 +248,8 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     axes[0].set_ylabel("E_i")
     axes[0].set_title("evaluation function E_i = ∫‖γ − v_i‖² dt (eq. 13)")
     axes[1].plot(m["iteration"], m["dE"], marker="o", markersize=2.5, label="ΔE_i")
-    inequality = _inequality(data["attrs"])
-    axes[1].plot(m["iteration"], m["dE_bound"], linestyle="--", label=f"bound of ({inequality})")
+    number = inequality(data["attrs"])
+    axes[1].plot(m["iteration"], m["dE_bound"], linestyle="--", label=f"bound of ({number})")
     scale = float(np.max(np.abs(np.concatenate([m["dE"], m["dE_bound"]])))) or 1.0
     threshold = max(scale * 1e-4, float(np.min(np.abs(m["dE_bound"][m["dE_bound"] != 0]), initial=scale)) * 0.5)
     axes[1].set_yscale("symlog", linthresh=threshold, linscale=0.5)
@@ -274,11 +262,11 @@ def plot_evaluation(case: str, data: dict, folder: Path) -> Path | None:
     violated = m["dE"] > m["dE_bound"]
     if violated.any():
         axes[1].scatter(m["iteration"][violated], m["dE"][violated], color="red", zorder=3, s=14,
-                        label=f"({inequality}) violated")
+                        label=f"({number}) violated")
     axes[1].legend()
     for axis in axes:
         axis.grid(True, alpha=0.3)
-    figure.suptitle(f"{case}: evaluation function and inequality ({inequality})")
+    figure.suptitle(f"{case}: evaluation function and inequality ({number})")
     return _save(figure, folder / f"{case}_evaluation.png")
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,18 @@ AT_BEST = 1.05
 """A last error within this factor of the best one is still at its best."""
 NOISE_FLOOR = 1e-3
 """Changes of the error below this fraction of ε do not count as rising."""
+
+
+def case_config(attrs: dict) -> dict:
+    """The case's config as saved with its record (empty for a record without one)."""
+    text = attrs.get("case_config")
+    return json.loads(text) if text else {}
+
+
+def inequality(attrs: dict) -> str:
+    """The paper's number of the inequality ΔE_i is bounded by: (19) for a manipulator, (27) for a normal-form
+    system."""
+    return "27" if case_config(attrs).get("plant", {}).get("kind") == "normal_form" else "19"
 
 
 def verdict(data: dict) -> str:
@@ -102,16 +115,17 @@ def write_report(out_dir: str | Path, case_names: list[str], *, title: str, desc
                 f"iteration {int(m['iteration'][best])}, last {worst[-1]:.2e} {unit}")
         if "dE" in m:
             violated = np.flatnonzero(m["dE"] > m["dE_bound"])
-            text += (", inequality (19) (eq. 27 for a normal-form system) held in every iteration" if violated.size == 0 else
-                     f", inequality (19) (eq. 27 for a normal-form system) first violated at iteration {int(m['iteration'][violated[0]])}")
+            number = inequality(data["attrs"])
+            text += (f", inequality ({number}) held in every iteration" if violated.size == 0 else
+                     f", inequality ({number}) first violated at iteration {int(m['iteration'][violated[0]])}")
         lines.append(text + ".")
     lines += ["", "## Figures", ""]
     if (out_dir / "figures" / "summary_max_error.png").exists():
         lines += ["![all cases](figures/summary_max_error.png)", ""]
-    for case in loaded:
+    for case, data in loaded.items():
         for suffix, caption in (("max_error", "max tracking error per channel"), ("tracking", "tracking and input"),
                                 ("memory", "learned memory against true γ"),
-                                ("evaluation", "evaluation function and (19)")):
+                                ("evaluation", f"evaluation function and ({inequality(data['attrs'])})")):
             if (out_dir / "figures" / f"{case}_{suffix}.png").exists():
                 lines.append(f"![{case}: {caption}](figures/{case}_{suffix}.png)")
         lines.append("")

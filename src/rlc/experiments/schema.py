@@ -918,7 +918,7 @@ def as_typed(error: ConfigError, overrides: list[tuple[list[str], Any]]) -> Conf
     if len(parts) < 3 or parts[0] != "cases":
         return error
     within = parts[2:]
-    if any(typed[:2] == parts[:2] and parts[:len(typed)] == typed for typed, _ in overrides):
+    if any(parts[:len(typed)] == typed for typed, _ in overrides):
         return error  # a --set of this case's own key is the later one: the case's path is what was typed
     for typed, _ in overrides:
         if typed[0] != "cases" and within[:len(typed)] == typed:

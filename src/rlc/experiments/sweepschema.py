@@ -103,7 +103,6 @@ class SweepSection(_Strict):
     case: str | None = Field(None, description="the case to sweep (needed when the experiment has several)")
 
 
-
 def check_values(values: list[Scalar]) -> None:
     """Values of one kind (numbers, strings or booleans), numbers finite; ValueError otherwise."""
     kinds = {"number" if isinstance(v, (int, float)) and not isinstance(v, bool) else type(v).__name__
